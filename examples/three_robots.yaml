@@ -1,0 +1,54 @@
+# Section 4 of Fierro, Das, Kumar, Ostrowski, "Hybrid Control of Formations of Robots" (Fig. 6).
+# Units: metres, seconds, degrees.
+#
+# Paper values: v1 = 0.5 m/s, w1 = 0.1 sin(0.2 t), R1 (0, 0, 30 deg), R2 (1.5, 0, 0 deg),
+# R3 (0.2, 2, 30 deg), l12^d = l13^d = l23^d = 1 m, psi12^d = 90 deg.
+# Our choices (the paper does not state them):
+#   d = 0.1 m        camera/controlled point 10 cm ahead of the axle (small against l^d = 1 m)
+#   k1 = k2 = 1      output errors decay as exp(-t), faster than the reference turns (0.2 rad/s)
+#   psi13^d = 150    from eq. (19) with the paper's numbers: acos(1/2) + 90 deg
+#   psi23^d = 210    the bearing of the same triangle vertex seen from R2 (equilateral triangle)
+#   r1 = 1.5, r2 = 3 both leaders are detected reliably inside r1 > l^d; nothing is seen beyond r2
+#   obstacle        a disc on R3's way to its place, so that SDoC engages (Fig. 6 shows an avoidance)
+name: three_robots
+description: "Fig. 6: three robots switch from SB13C to S13S23C and avoid an obstacle"
+seed: 1
+robots:
+  - {name: R1, pose: [0.0, 0.0, 30.0], d: 0.1}
+  - {name: R2, pose: [1.5, 0.0, 0.0], d: 0.1, v_max: 2.0, w_max: 4.0}
+  - {name: R3, pose: [0.2, 2.0, 30.0], d: 0.1, v_max: 2.0, w_max: 4.0}
+reference:
+  robot: R1
+  v: "0.5"
+  w: "0.1*sin(0.2*t)"
+controllers:
+  SB12: {type: SBC, robot: R2, leader: R1, l_d: 1.0, psi_d: 90.0, k1: 1.0, k2: 1.0}
+  SB13: {type: SBC, robot: R3, leader: R1, l_d: 1.0, psi_d: 150.0, k1: 1.0, k2: 1.0}
+  SB23: {type: SBC, robot: R3, leader: R2, l_d: 1.0, psi_d: 210.0, k1: 1.0, k2: 1.0}
+  S13S23: {type: SSC, robot: R3, leaders: [R1, R2], l_d: [1.0, 1.0], k1: 1.0, side: left}
+  AVOID3: {type: SDoC, robot: R3, leader: R1, obstacle: rock, l_d: 1.0, delta0: 0.45, k0: 1.0, k1: 1.0}
+  NAV3: {type: AutonNavig, robot: R3, speed: 0.8, k: 2.0}
+obstacles:
+  rock: {type: circle, center: [1.2, 3.0], radius: 0.3}
+sensors: {r1: 1.5, r2: 3.0, rate: 30, range_noise: 0.01, bearing_noise: 0.5, dropout: 0.0}
+constants:
+  da: 0.35          # distance to the obstacle below which R3 avoids it [m]
+modes:
+  q1: {R2: SB12, R3: SB13}
+  q2: {R2: SB12, R3: SB23}
+  q3: {R2: SB12, R3: S13S23}
+  q4: {R2: SB12, R3: NAV3}
+  q5: {R2: SB12, R3: AVOID3}
+# Section 3.1's rules, made a partition (the printed ones leave the ties l13 = l23 and the
+# boundaries l = r1, l = r2 uncovered; `verify check-guards` finds them), plus obstacle avoidance.
+switching:
+  R3:
+    - {when: "delta3 < da and l13 < r2", use: AVOID3}
+    - {when: "delta3 >= da and l13 < r1 and l23 < r1", use: S13S23}
+    - {when: "delta3 >= da and l13 <= l23 and l23 >= r1 and l13 < r2", use: SB13}
+    - {when: "delta3 >= da and l13 > l23 and l13 >= r1 and l23 < r2", use: SB23}
+    - {when: "l13 >= r2 and (l23 >= r2 or delta3 < da)", use: NAV3}
+desired_mode: q3
+initial_mode: q1
+assumptions: {V_min: 0.45, V_max: 0.55, W_max: 0.1, c1: 0.5, c2: 0.5, eps1: 0.05, eps2: 5.0}
+simulation: {duration: 40.0, substeps: 2}

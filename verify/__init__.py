@@ -1,0 +1,8 @@
+"""formcert's search layer and command line: SOS/LMI programs, falsification, reports."""
+
+from importlib.metadata import PackageNotFoundError, version
+
+try:
+    __version__ = version("formcert")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0.0.0+unknown"

@@ -1,0 +1,63 @@
+"""``verify model CONFIG``: print the formation model (robots, palettes, modes, graph, rules)."""
+
+from __future__ import annotations
+
+import math
+
+from hybrid.automaton import HybridAutomaton
+from hybrid.formation import SBC, SSC, AutonNavig, SDoC
+
+from ._common import add_config_argument, load
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser("model", help="print the formation model",
+                              description="Print robots, controller palettes, modes with their formation "
+                                          "graphs, the switching rules and the hybrid automaton.")
+    add_config_argument(p)
+    return p
+
+
+def describe_controller(c) -> str:
+    if isinstance(c, SBC):
+        return (f"SBC  {c.leader}->{c.robot}  l^d={c.l_d:g} psi^d={math.degrees(c.psi_d):g} deg "
+                f"k1={c.k1:g} k2={c.k2:g}")
+    if isinstance(c, SSC):
+        return (f"SSC  {c.leaders[0]},{c.leaders[1]}->{c.robot}  l^d=({c.l_d[0]:g}, {c.l_d[1]:g}) "
+                f"k1={c.k1:g} side={c.side}")
+    if isinstance(c, SDoC):
+        return (f"SDoC {c.leader}->{c.robot}  l^d={c.l_d:g} obstacle={c.obstacle} delta0={c.delta0:g} "
+                f"k0={c.k0:g} k1={c.k1:g}")
+    assert isinstance(c, AutonNavig)
+    return f"AutonNavig {c.robot}  speed={c.speed:g} k={c.k:g}"
+
+
+def format_model(f) -> str:
+    out = [f"formation {f.name}: {f.description}", "robots:"]
+    for r in f.robots:
+        role = "reference" if r.name == f.reference.robot else "follower"
+        out.append(f"  {r.index}. {r.name:4s} ({r.x:g}, {r.y:g}, {math.degrees(r.theta):g} deg)  d={r.d:g}  {role}")
+    out.append(f"reference inputs ({f.reference.kind}): v(t) = {f.reference.v},  w(t) = {f.reference.w}")
+    out.append(f"sensors: r1={f.sensors.r1:g}  r2={f.sensors.r2:g}  rate={f.sensors.rate:g} Hz")
+    out.append("controllers:")
+    for c in f.controllers:
+        out.append(f"  {c.name:8s} {describe_controller(c)}")
+    out.append("modes:")
+    for m in f.modes:
+        flag = "  (desired)" if m.name == f.desired_mode else ""
+        assign = ", ".join(f"{r}:{c}" for r, c in m.assignment)
+        edges = " ".join(f"{a}->{b}" for a, b in f.edges(m.name))
+        out.append(f"  {m.name:8s} {assign}{flag}\n           graph: {edges}")
+    a = HybridAutomaton.from_formation(f)
+    out.append("switching rules:")
+    for r in f.rules:
+        out.append(f"  {r.robot}: if {r.text} then {r.controller}")
+    out.append("transitions:")
+    for t in a.transitions:
+        out.append(f"  {t.source} -> {t.target}  when {t.robot}: {t.text}")
+    return "\n".join(out)
+
+
+def run(args) -> int:
+    print(format_model(load(args.config)))
+    return 0
