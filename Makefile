@@ -21,9 +21,14 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	touch $(VENV)/.installed $@
 
 demo: $(VENV)/.installed
+	mkdir -p out
 	$(BIN)/verify model $(EXAMPLE)
 	$(BIN)/verify check-guards $(EXAMPLE)
-	$(BIN)/verify derive $(EXAMPLE)
+	$(BIN)/verify derive $(EXAMPLE) --json out/claims.json
+	@# the main job: exit 1 means some required relation is refuted or inconclusive (a finding, shown above)
+	$(BIN)/verify check-composition $(EXAMPLE) --json out/composition.json --certificates out/certificates; \
+	  echo "check-composition exit code $$? (0: composition certified, 1: see the table)"
+	$(BIN)/verify simulate $(EXAMPLE) --plot out/three_robots.png --json out/simulation.json
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .

@@ -6,8 +6,12 @@
 # Our choices (the paper does not state them):
 #   d = 0.1 m        camera/controlled point 10 cm ahead of the axle (small against l^d = 1 m)
 #   k1 = k2 = 1      output errors decay as exp(-t), faster than the reference turns (0.2 rad/s)
-#   psi13^d = 150    from eq. (19) with the paper's numbers: acos(1/2) + 90 deg
-#   psi23^d = 210    the bearing of the same triangle vertex seen from R2 (equilateral triangle)
+#   psi13^d = 155.545 eq. (19) as printed gives acos(1/2) + 90 = 150 deg, but (19) holds only for d = 0
+#                    (`verify derive`, claim eq19): l23 is measured from R2's centre, d behind R2's
+#                    point. 155.545 deg solves |P3 - C2| = l23^d exactly for d = 0.1, so that SB13C's
+#                    goal is S13S23C's equilibrium; with 150 deg, SB13C prepares S13S23C is refuted
+#                    (l23 = 0.915 at SB13C's goal, outside S13S23C's certified domain).
+#   psi23^d = 215.876 the bearing of the same point P3 seen from R2 (|P3 - C2| = 1)
 #   r1 = 1.5, r2 = 3 both leaders are detected reliably inside r1 > l^d; nothing is seen beyond r2
 #   obstacle        a disc on R3's way to its place, so that SDoC engages (Fig. 6 shows an avoidance)
 name: three_robots
@@ -23,13 +27,20 @@ reference:
   w: "0.1*sin(0.2*t)"
 controllers:
   SB12: {type: SBC, robot: R2, leader: R1, l_d: 1.0, psi_d: 90.0, k1: 1.0, k2: 1.0}
-  SB13: {type: SBC, robot: R3, leader: R1, l_d: 1.0, psi_d: 150.0, k1: 1.0, k2: 1.0}
-  SB23: {type: SBC, robot: R3, leader: R2, l_d: 1.0, psi_d: 210.0, k1: 1.0, k2: 1.0}
+  SB13: {type: SBC, robot: R3, leader: R1, l_d: 1.0, psi_d: 155.545, k1: 1.0, k2: 1.0}
+  SB23: {type: SBC, robot: R3, leader: R2, l_d: 1.0, psi_d: 215.876, k1: 1.0, k2: 1.0}
   S13S23: {type: SSC, robot: R3, leaders: [R1, R2], l_d: [1.0, 1.0], k1: 1.0, side: left}
-  AVOID3: {type: SDoC, robot: R3, leader: R1, obstacle: rock, l_d: 1.0, delta0: 0.45, k0: 1.0, k1: 1.0}
+  # delta0 retuned 0.45 -> 0.25 (sim, issue 5): with delta0 > da the SDoC pushes R3 out of its own guard
+  # (delta3 < da) while S13S23 pulls it back in, so the two alternate every sample (chattering). With
+  # delta0 < da, AVOID3 holds R3 at delta0 until the obstacle is passed and the l13 = 1 circle no
+  # longer meets the delta0-offset of the rock; delta then grows past da and S13S23 takes over.
+  AVOID3: {type: SDoC, robot: R3, leader: R1, obstacle: rock, l_d: 1.0, delta0: 0.25, k0: 1.0, k1: 1.0}
   NAV3: {type: AutonNavig, robot: R3, speed: 0.8, k: 2.0}
 obstacles:
-  rock: {type: circle, center: [1.2, 3.0], radius: 0.3}
+  # retuned (sim, issue 5) from centre [1.2, 3.0], radius 0.3, which no robot's path came near: the rock
+  # now sits on R3's place in formation q3 at t ~ 14 s (R1 passes 0.19 m from it, R2 0.41 m), so
+  # that R3 must leave q3 for AVOID3 and come back, as in Fig. 6.
+  rock: {type: circle, center: [3.35, 4.95], radius: 0.2}
 sensors: {r1: 1.5, r2: 3.0, rate: 30, range_noise: 0.01, bearing_noise: 0.5, dropout: 0.0}
 constants:
   da: 0.35          # distance to the obstacle below which R3 avoids it [m]

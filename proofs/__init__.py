@@ -1,0 +1,5 @@
+"""formcert's trusted core: certificate types, file format, exact checker. Imports no solver."""
+
+from proofs import claims as _claims  # noqa: F401  (registers the generic claim kinds)
+from proofs import formation_claims as _formation_claims  # noqa: F401  (registers the formation kinds)
+from proofs import interval as _interval  # noqa: F401  (registers interval_inclusion)

@@ -1,0 +1,363 @@
+"""Claim kinds for formation certificates, built on the generic Positivstellensatz obligations.
+
+``attracting_vertices``
+    The ultimate-bound claim of ``attracting`` (on :math:`\\gamma \\le V \\le R`,
+    :math:`\\dot V \\le -\\varepsilon` for every parameter in the box), proved vertex by vertex.
+
+    Soundness: the checker first verifies, exactly, that :math:`\\dot V(x, p)` has degree at most one
+    in every parameter separately (it is *multilinear* in :math:`p`). For fixed :math:`x`, a multilinear
+    function on a box attains its maximum at a vertex, so :math:`\\dot V(x, p_k) \\le -\\varepsilon` at
+    all :math:`2^m` vertices :math:`p_k` implies it on the whole box. Each vertex is one obligation
+    ``band_decrease@k`` in the state variables only, which keeps every SOS program small.
+
+``bound``
+    :math:`\\{x : g_i(x) \\ge 0\\}` and every parameter in the box imply :math:`p(x) \\le U`: certifies an
+    envelope, e.g. the speeds of a leader that is itself a follower inside its goal set.
+
+``angle_band`` and ``angle_bound``
+    The same two statements for a system whose only state is one recast angle :math:`(s, c)` and whose
+    ``V`` is :math:`1 - c`: decided *exactly*, with no numeric multipliers at all. After the vertex
+    reduction each obligation is a trigonometric polynomial in one angle; the half-angle substitution
+    :math:`s = 2t/(1+t^2)`, :math:`c = (1-t^2)/(1+t^2)` times :math:`(1+t^2)^N` turns it into a univariate
+    rational polynomial whose sign on the band (an interval in :math:`t^2`, since
+    :math:`1 - c = 2t^2/(1+t^2)`) the checker settles by exact real-root counting (Sturm) and one sign
+    evaluation. Strict negativity on a compact band gives a positive minimum, hence finite-time entry.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from fractions import Fraction
+
+from proofs.claims import (
+    AttractingClaimData,
+    ClaimKind,
+    Obligation,
+    _encode_region,
+    _lie,
+    _poly_field,
+    _region,
+    _v_positive,
+    _v_preconditions,
+    box_hypotheses,
+    equality_constraints,
+    register_claim_kind,
+)
+from proofs.exceptions import ClaimError
+from proofs.polynomial import Polynomial, format_rational, parse_rational
+
+__all__ = ["vertices", "AttractingVerticesClaim", "BoundClaimData", "BoundClaim", "AngleBandClaim", "AngleBoundClaim",
+           "AngleBandData", "AngleBoundData", "MAX_VERTEX_PARAMETERS"]
+
+#: 2^12 = 4096 vertex obligations at most; beyond that the reduction is the wrong tool.
+MAX_VERTEX_PARAMETERS = 12
+
+
+def vertices(box) -> list[tuple[Fraction, ...]]:
+    """All corners of a rational box (a degenerate side contributes one value)."""
+    sides = [(lo,) if lo == hi else (lo, hi) for lo, hi in box]
+    return list(itertools.product(*sides))
+
+
+def _at_vertex(p: Polynomial, parameters, vertex) -> Polynomial:
+    v = p.variables
+    return p.substitute({name: Polynomial.constant(v, value) for name, value in zip(parameters, vertex, strict=True)})
+
+
+@register_claim_kind
+class AttractingVerticesClaim(ClaimKind):
+    """``attracting``, with the parameter box reduced to its vertices (see the module docstring)."""
+
+    name = "attracting_vertices"
+
+    def parse(self, data, system):
+        V = _poly_field(data, "V", system)
+        level = parse_rational(data.get("level"), "claim.level")
+        outer = parse_rational(data.get("outer_level"), "claim.outer_level")
+        if level <= 0 or outer <= level:
+            raise ClaimError("claim: need 0 < level < outer_level")
+        if len(system.parameters) > MAX_VERTEX_PARAMETERS:
+            raise ClaimError(f"claim: at most {MAX_VERTEX_PARAMETERS} parameters for the vertex reduction")
+        return AttractingClaimData(V, level, outer)
+
+    def encode(self, data):
+        return {"V": data.V.to_json(), "level": format_rational(data.level),
+                "outer_level": format_rational(data.outer_level)}
+
+    def obligations(self, system, data):
+        one = Polynomial.constant(system.variables, 1)
+        vdot = _lie(system, data.V)
+        hyps = (("outside_level", data.V - data.level), ("inside_outer", data.outer_level - data.V))
+        eqs = equality_constraints(system)
+        out = [_v_positive(system, data.V)]
+        for k, vertex in enumerate(vertices(system.parameter_box)):
+            target = -_at_vertex(vdot, system.parameters, vertex)
+            where = ", ".join(f"{p}={format_rational(x)}" for p, x in zip(system.parameters, vertex, strict=True))
+            out.append(Obligation(f"band_decrease@{k}", target, one, True, hyps, eqs,
+                                  f"level <= V <= outer_level implies dV/dt <= -eps at vertex {where}"))
+        return tuple(out)
+
+    def preconditions(self, system, data):
+        failures = _v_preconditions(system, data.V)
+        vdot = _lie(system, data.V)
+        for p in system.parameters:
+            if vdot.degree_in(p) > 1:
+                failures.append(f"dV/dt is not multilinear in the parameters: degree {vdot.degree_in(p)} in {p}")
+        return failures
+
+    def meaning(self, system, data):
+        return (f"for all (time-varying) parameters in the box, trajectories starting in {{V <= "
+                f"{data.outer_level}}} enter {{V <= {data.level}}} in finite time and stay there")
+
+
+@dataclass(frozen=True)
+class BoundClaimData:
+    """``p`` (any polynomial), its claimed upper bound ``upper`` and the ``region`` :math:`g_i \\ge 0`."""
+
+    p: Polynomial
+    upper: Fraction
+    region: tuple[tuple[str, Polynomial], ...]
+
+
+@register_claim_kind
+class BoundClaim(ClaimKind):
+    """:math:`g_i(x) \\ge 0` (region), parameters in the box :math:`\\Rightarrow p(x) \\le U`."""
+
+    name = "bound"
+
+    def parse(self, data, system):
+        p = _poly_field(data, "p", system, states_only=False)
+        upper = parse_rational(data.get("upper"), "claim.upper")
+        return BoundClaimData(p, upper, _region(data, system))
+
+    def encode(self, data):
+        return {"p": data.p.to_json(), "upper": format_rational(data.upper), "region": _encode_region(data.region)}
+
+    def obligations(self, system, data):
+        one = Polynomial.constant(system.variables, 1)
+        return (Obligation("bound", data.upper - data.p, one, False, data.region + box_hypotheses(system),
+                           equality_constraints(system), "region and box imply p <= upper"),)
+
+    def preconditions(self, system, data):
+        return []
+
+    def meaning(self, system, data):
+        return f"p <= {data.upper} on the region for all parameters in the box"
+
+
+# ---------------------------------------------------------------------------------------------- one angle
+def _binomial_poly(i: int, j: int, n: int) -> list[int]:
+    """Ascending integer coefficients of ``(2t)^i (1-t^2)^j (1+t^2)^(n-i-j)``."""
+    out = [1]
+
+    def mul(a, b):
+        r = [0] * (len(a) + len(b) - 1)
+        for x, ax in enumerate(a):
+            if ax:
+                for y, by in enumerate(b):
+                    r[x + y] += ax * by
+        return r
+
+    for _ in range(i):
+        out = mul(out, [0, 2])
+    for _ in range(j):
+        out = mul(out, [1, 0, -1])
+    for _ in range(n - i - j):
+        out = mul(out, [1, 0, 1])
+    return out
+
+
+class _HalfAngleForm:
+    """``(1+t^2)^N p(2t/(1+t^2), (1-t^2)/(1+t^2), params)`` split by parameter monomial, exactly.
+
+    ``at(vertex)`` gives the univariate polynomial (ascending Fractions) at a parameter vertex.
+    """
+
+    def __init__(self, p: Polynomial, s_name: str, c_name: str, parameters):
+        v = p.variables
+        i_s, i_c = v.index(s_name), v.index(c_name)
+        idx = [v.index(q) for q in parameters]
+        others = [x for k, x in enumerate(v) if k not in (i_s, i_c) and k not in idx and p.depends_on(x)]
+        if others:
+            raise ClaimError(f"obligation depends on {others}")
+        self.n = max((m[i_s] + m[i_c] for m, _ in p.items()), default=0)
+        self.parts: dict[tuple[int, ...], list[Fraction]] = {}
+        cache: dict[tuple[int, int], list[int]] = {}
+        for mono, coeff in p.items():
+            key = (mono[i_s], mono[i_c])
+            if key not in cache:
+                cache[key] = _binomial_poly(*key, self.n)
+            pm = tuple(mono[k] for k in idx)
+            acc = self.parts.setdefault(pm, [Fraction(0)] * (2 * self.n + 1))
+            for k, c in enumerate(cache[key]):
+                if c:
+                    acc[k] += coeff * c
+
+    def at(self, vertex) -> list[Fraction]:
+        total = [Fraction(0)] * (2 * self.n + 1)
+        for pm, coeffs in self.parts.items():
+            w = Fraction(1)
+            for x, e in zip(vertex, pm, strict=True):
+                if e:
+                    w *= x**e
+            if w:
+                for k, c in enumerate(coeffs):
+                    if c:
+                        total[k] += w * c
+        return total
+
+
+def _positive_on_band(coeffs: list[Fraction], lo2: Fraction, hi2: Fraction) -> str | None:
+    """None when the polynomial (ascending rational coefficients) is > 0 wherever lo2 <= t^2 <= hi2."""
+    import math as _math
+
+    from sympy.polys.domains import QQ, ZZ
+    from sympy.polys.rootisolation import dup_count_real_roots
+
+    while coeffs and coeffs[-1] == 0:
+        coeffs = coeffs[:-1]
+    if not coeffs:
+        return "polynomial is identically zero"
+    den = 1
+    for c in coeffs:
+        den = den * c.denominator // _math.gcd(den, c.denominator)
+    ints = [ZZ(int(c * den)) for c in reversed(coeffs)]  # dense, descending
+
+    def value(t: Fraction) -> Fraction:
+        acc = Fraction(0)
+        for c in reversed(coeffs):
+            acc = acc * t + c
+        return acc
+
+    # rational enclosures of sqrt(lo2), sqrt(hi2): a wider interval only makes the test stricter
+    def sqrt_down(q: Fraction) -> Fraction:
+        r = Fraction(_math.isqrt(q.numerator * 10**24 // q.denominator), 10**12)
+        return r if r * r <= q else r - Fraction(1, 10**12)
+
+    def sqrt_up(q: Fraction) -> Fraction:
+        r = sqrt_down(q)
+        return r if r * r >= q else r + Fraction(1, 10**12)
+
+    a, b = sqrt_down(lo2), sqrt_up(hi2)
+    for lo, hi in ((a, b), (-b, -a)):
+        roots = dup_count_real_roots(ints, ZZ, QQ(lo.numerator, lo.denominator), QQ(hi.numerator, hi.denominator))
+        if roots:
+            return f"{roots} real root(s) for t in [{lo}, {hi}]"
+        if value((lo + hi) / 2) <= 0:
+            return f"negative at t = {(lo + hi) / 2}"
+    return None
+
+
+def _angle_system_check(system, V: Polynomial) -> list[str]:
+    failures = []
+    if len(system.states) != 2 or len(system.angles) != 1:
+        return ["needs exactly one recast angle as the state"]
+    a = system.angles[0]
+    if set(system.states) != {a.sin_name, a.cos_name}:
+        return ["the states must be the recast angle's sine and cosine"]
+    expected = 1 - Polynomial.variable(system.variables, a.cos_name)
+    if V != expected:
+        failures.append("V must be 1 - cos(angle)")
+    return failures
+
+
+def _t2(level: Fraction) -> Fraction:
+    return level / (2 - level)  # 1 - c = 2 t^2 / (1 + t^2)
+
+
+@dataclass(frozen=True)
+class AngleBandData:
+    level: Fraction
+    outer_level: Fraction
+
+
+@register_claim_kind
+class AngleBandClaim(ClaimKind):
+    """One-angle ``attracting`` with :math:`V = 1 - c`, decided exactly vertex by vertex."""
+
+    name = "angle_band"
+
+    def parse(self, data, system):
+        level = parse_rational(data.get("level"), "claim.level")
+        outer = parse_rational(data.get("outer_level"), "claim.outer_level")
+        if not 0 < level < outer < 2:
+            raise ClaimError("claim: need 0 < level < outer_level < 2")
+        if len(system.parameters) > MAX_VERTEX_PARAMETERS:
+            raise ClaimError(f"claim: at most {MAX_VERTEX_PARAMETERS} parameters for the vertex reduction")
+        return AngleBandData(level, outer)
+
+    def encode(self, data):
+        return {"level": format_rational(data.level), "outer_level": format_rational(data.outer_level)}
+
+    def obligations(self, system, data):
+        return ()  # decided exactly in preconditions; no multipliers are needed
+
+    def preconditions(self, system, data):
+        a = system.angles[0] if system.angles else None
+        V = (1 - Polynomial.variable(system.variables, a.cos_name)) if a else None
+        failures = _angle_system_check(system, V) if a else ["needs exactly one recast angle as the state"]
+        if failures:
+            return failures
+        failures = _v_preconditions(system, V)
+        vdot = _lie(system, V)
+        for p in system.parameters:
+            if vdot.degree_in(p) > 1:
+                return failures + [f"dV/dt is not multilinear in the parameters: degree {vdot.degree_in(p)} in {p}"]
+        lo2, hi2 = _t2(data.level), _t2(data.outer_level)
+        form = _HalfAngleForm(-vdot, a.sin_name, a.cos_name, system.parameters)
+        for k, vertex in enumerate(vertices(system.parameter_box)):
+            why = _positive_on_band(form.at(vertex), lo2, hi2)
+            if why:
+                where = ", ".join(f"{p}={format_rational(x)}" for p, x in zip(system.parameters, vertex, strict=True))
+                return failures + [f"band_decrease@{k} ({where}): dV/dt < 0 fails on the band: {why}"]
+        return failures
+
+    def meaning(self, system, data):
+        return (f"for all (time-varying) parameters in the box, the angle enters {{1 - cos <= {data.level}}} "
+                f"from {{1 - cos <= {data.outer_level}}} in finite time and stays there")
+
+
+@dataclass(frozen=True)
+class AngleBoundData:
+    p: Polynomial
+    upper: Fraction
+    level: Fraction
+
+
+@register_claim_kind
+class AngleBoundClaim(ClaimKind):
+    """:math:`1 - c \\le` level and parameters in the box imply :math:`p \\le U` (multilinear in parameters)."""
+
+    name = "angle_bound"
+
+    def parse(self, data, system):
+        p = _poly_field(data, "p", system, states_only=False)
+        upper = parse_rational(data.get("upper"), "claim.upper")
+        level = parse_rational(data.get("level"), "claim.level")
+        if not 0 < level < 2:
+            raise ClaimError("claim.level: need 0 < level < 2")
+        return AngleBoundData(p, upper, level)
+
+    def encode(self, data):
+        return {"p": data.p.to_json(), "upper": format_rational(data.upper), "level": format_rational(data.level)}
+
+    def obligations(self, system, data):
+        return ()
+
+    def preconditions(self, system, data):
+        a = system.angles[0] if system.angles else None
+        if a is None or len(system.states) != 2:
+            return ["needs exactly one recast angle as the state"]
+        for p in system.parameters:
+            if data.p.degree_in(p) > 1:
+                return [f"p is not multilinear in the parameters: degree {data.p.degree_in(p)} in {p}"]
+        form = _HalfAngleForm(data.upper - data.p, a.sin_name, a.cos_name, system.parameters)
+        for k, vertex in enumerate(vertices(system.parameter_box)):
+            why = _positive_on_band(form.at(vertex), Fraction(0), _t2(data.level))
+            if why:
+                return [f"bound@{k}: p <= upper fails: {why}"]
+        return []
+
+    def meaning(self, system, data):
+        return f"p <= {data.upper} wherever 1 - cos(angle) <= {data.level}, for all parameters in the box"

@@ -1,0 +1,265 @@
+"""Rigorous interval evaluation of expressions of the safe grammar, and the ``interval_inclusion`` claim.
+
+Evaluation uses :mod:`mpmath`'s interval arithmetic (``mpmath.iv``: outward rounding at every
+operation), walking the sympy tree produced by :func:`hybrid.expr.parse_expression` — never
+``eval``, never floats. Supported: rationals, + - * /, integer powers, ``sqrt``, ``sin``, ``cos``,
+``pi``.
+
+``interval_inclusion``
+    For every point of a rational box :math:`B \\subset \\mathbb{R}^n`, each constraint
+    :math:`\\mathrm{lo}_k \\le f_k(x) \\le \\mathrm{hi}_k` (or strict) holds. The proof is a *split tree*:
+    a binary tree whose internal nodes split one variable of their box at a rational point and whose
+    leaves are boxes on which interval evaluation of every :math:`f_k` lands inside its bounds. The
+    leaves of a split tree cover the root box by construction, so the checker only re-evaluates them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Any
+
+import mpmath
+import sympy as sp
+
+from proofs.claims import ClaimKind, register_claim_kind
+from proofs.exceptions import CertificateFormatError, ClaimError
+from proofs.polynomial import format_rational, parse_rational
+
+__all__ = ["interval_eval", "Constraint", "SplitNode", "IntervalInclusionData", "IntervalInclusionClaim",
+           "leaf_violation", "point_violation", "PRECISION_BITS"]
+
+PRECISION_BITS = 80
+iv = mpmath.iv
+
+
+def _iv_rational(q: Fraction | sp.Rational):
+    num, den = (q.numerator, q.denominator) if isinstance(q, Fraction) else (int(q.p), int(q.q))
+    return iv.mpf(num) / iv.mpf(den)
+
+
+def interval_eval(expr: sp.Basic, box: Mapping[str, tuple[Fraction, Fraction]]):
+    """An mpmath interval containing ``expr`` over ``box`` (variable name -> rational interval)."""
+    with mpmath.workprec(PRECISION_BITS):
+        return _eval(expr, box)
+
+
+def _eval(e: sp.Basic, box):
+    if isinstance(e, sp.Symbol):
+        lo, hi = box[str(e)]
+        return iv.mpf([_iv_rational(lo).a, _iv_rational(hi).b])
+    if isinstance(e, sp.Rational):
+        return _iv_rational(e)
+    if e is sp.pi:
+        return iv.pi
+    if isinstance(e, sp.Add):
+        total = _eval(e.args[0], box)
+        for a in e.args[1:]:
+            total = total + _eval(a, box)
+        return total
+    if isinstance(e, sp.Mul):
+        total = _eval(e.args[0], box)
+        for a in e.args[1:]:
+            total = total * _eval(a, box)
+        return total
+    if isinstance(e, sp.Pow):
+        base = _eval(e.base, box)
+        if e.exp == sp.Rational(1, 2):
+            if base.a < 0:
+                raise ClaimError(f"sqrt of a possibly negative interval in {e}")
+            return iv.sqrt(base)
+        if e.exp.is_Integer:
+            n = int(e.exp)
+            if n >= 0:
+                return base**n
+            if base.a <= 0 <= base.b:
+                raise ClaimError(f"division by an interval containing 0 in {e}")
+            return 1 / base ** (-n)
+        if e.exp == sp.Rational(-1, 2):
+            if base.a <= 0:
+                raise ClaimError(f"1/sqrt of a possibly nonpositive interval in {e}")
+            return 1 / iv.sqrt(base)
+        raise ClaimError(f"unsupported power {e.exp}")
+    if isinstance(e, sp.sin):
+        return iv.sin(_eval(e.args[0], box))
+    if isinstance(e, sp.cos):
+        return iv.cos(_eval(e.args[0], box))
+    raise ClaimError(f"unsupported function in interval evaluation: {type(e).__name__}")
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """``lower <= expr <= upper`` (None: unbounded side); ``strict`` makes both sides strict."""
+
+    name: str
+    text: str
+    expr: sp.Basic
+    lower: Fraction | None
+    upper: Fraction | None
+    strict: bool = False
+
+
+@dataclass(frozen=True)
+class SplitNode:
+    """A node of the split tree: a leaf (``var`` None) or a split of ``var`` at ``at``."""
+
+    var: str | None = None
+    at: Fraction | None = None
+    low: SplitNode | None = None
+    high: SplitNode | None = None
+
+    def count_leaves(self) -> int:
+        return 1 if self.var is None else self.low.count_leaves() + self.high.count_leaves()
+
+
+@dataclass(frozen=True)
+class IntervalInclusionData:
+    variables: tuple[str, ...]
+    box: tuple[tuple[Fraction, Fraction], ...]
+    constraints: tuple[Constraint, ...]
+    tree: SplitNode
+
+
+def _inside(value, c: Constraint) -> bool:
+    if c.lower is not None:
+        lo = _iv_rational(c.lower)
+        if not (value.a > lo.b if c.strict else value.a >= lo.b):
+            return False
+    if c.upper is not None:
+        hi = _iv_rational(c.upper)
+        if not (value.b < hi.a if c.strict else value.b <= hi.a):
+            return False
+    return True
+
+
+def leaf_violation(constraints: Sequence[Constraint], box: Mapping[str, tuple[Fraction, Fraction]]) -> str | None:
+    """None when interval evaluation proves every constraint on ``box``; else the first that is not proved."""
+    with mpmath.workprec(PRECISION_BITS):
+        for c in constraints:
+            try:
+                value = _eval(c.expr, box)
+            except (ClaimError, ZeroDivisionError, ValueError) as exc:
+                return f"{c.name}: {exc}"
+            if not _inside(value, c):
+                return f"{c.name}: {c.text} in [{mpmath.nstr(value.a, 8)}, {mpmath.nstr(value.b, 8)}]"
+    return None
+
+
+def point_violation(constraints: Sequence[Constraint], point: Mapping[str, Fraction]) -> str | None:
+    """A constraint *proved violated* at the rational ``point`` (interval evaluation lands fully outside)."""
+    box = {k: (v, v) for k, v in point.items()}
+    with mpmath.workprec(PRECISION_BITS):
+        for c in constraints:
+            value = _eval(c.expr, box)
+            below = c.lower is not None and (value.b <= _iv_rational(c.lower).a if c.strict
+                                             else value.b < _iv_rational(c.lower).a)
+            above = c.upper is not None and (value.a >= _iv_rational(c.upper).b if c.strict
+                                             else value.a > _iv_rational(c.upper).b)
+            if below or above:
+                return f"{c.name}: {c.text} = [{mpmath.nstr(value.a, 10)}, {mpmath.nstr(value.b, 10)}]"
+    return None
+
+
+# ---------------------------------------------------------------------------------------------- JSON
+def _tree_from_json(data: Any, depth: int = 0) -> SplitNode:
+    if depth > 64:
+        raise CertificateFormatError("claim.tree: deeper than 64")
+    if data == "leaf":
+        return SplitNode()
+    if not isinstance(data, list) or len(data) != 4:
+        raise CertificateFormatError("claim.tree: expected 'leaf' or [var, at, low, high]")
+    var, at, low, high = data
+    if not isinstance(var, str):
+        raise CertificateFormatError("claim.tree: split variable must be a name")
+    return SplitNode(var, parse_rational(at, "claim.tree.at"), _tree_from_json(low, depth + 1),
+                     _tree_from_json(high, depth + 1))
+
+
+def _tree_to_json(node: SplitNode) -> Any:
+    if node.var is None:
+        return "leaf"
+    return [node.var, format_rational(node.at), _tree_to_json(node.low), _tree_to_json(node.high)]
+
+
+def parse_constraint_expr(text: str, variables: Sequence[str]) -> sp.Basic:
+    from hybrid.expr import ExpressionError, parse_expression
+
+    try:
+        return parse_expression(text, {v: sp.Symbol(v, real=True) for v in variables})
+    except ExpressionError as exc:
+        raise CertificateFormatError(f"claim.constraints: {exc}") from None
+
+
+@register_claim_kind
+class IntervalInclusionClaim(ClaimKind):
+    """Every point of a box satisfies every constraint; proved by a split tree of interval evaluations."""
+
+    name = "interval_inclusion"
+
+    def parse(self, data, system):
+        variables = tuple(data.get("variables", ()))
+        if not variables or not all(isinstance(v, str) for v in variables):
+            raise CertificateFormatError("claim.variables: expected a list of names")
+        box_raw = data.get("box")
+        if not isinstance(box_raw, list) or len(box_raw) != len(variables):
+            raise CertificateFormatError("claim.box: one [lo, hi] per variable")
+        box = []
+        for i, b in enumerate(box_raw):
+            if not isinstance(b, list) or len(b) != 2:
+                raise CertificateFormatError(f"claim.box[{i}]: expected [lo, hi]")
+            lo, hi = parse_rational(b[0], f"claim.box[{i}]"), parse_rational(b[1], f"claim.box[{i}]")
+            if lo > hi:
+                raise ClaimError(f"claim.box[{i}]: empty interval")
+            box.append((lo, hi))
+        constraints = []
+        for i, c in enumerate(data.get("constraints", [])):
+            if not isinstance(c, Mapping) or "expr" not in c or "name" not in c:
+                raise CertificateFormatError(f"claim.constraints[{i}]: expected {{name, expr, lower?, upper?}}")
+            lower = None if c.get("lower") is None else parse_rational(c["lower"], f"claim.constraints[{i}].lower")
+            upper = None if c.get("upper") is None else parse_rational(c["upper"], f"claim.constraints[{i}].upper")
+            constraints.append(Constraint(str(c["name"]), str(c["expr"]), parse_constraint_expr(c["expr"], variables),
+                                          lower, upper, bool(c.get("strict", False))))
+        if not constraints:
+            raise ClaimError("claim.constraints: at least one constraint")
+        return IntervalInclusionData(variables, tuple(box), tuple(constraints),
+                                     _tree_from_json(data.get("tree", "leaf")))
+
+    def encode(self, data):
+        return {
+            "variables": list(data.variables),
+            "box": [[format_rational(lo), format_rational(hi)] for lo, hi in data.box],
+            "constraints": [{"name": c.name, "expr": c.text, "strict": c.strict,
+                             "lower": None if c.lower is None else format_rational(c.lower),
+                             "upper": None if c.upper is None else format_rational(c.upper)}
+                            for c in data.constraints],
+            "tree": _tree_to_json(data.tree),
+        }
+
+    def obligations(self, system, data):
+        return ()
+
+    def preconditions(self, system, data):
+        box = dict(zip(data.variables, data.box, strict=True))
+        stack = [(data.tree, box)]
+        while stack:
+            node, b = stack.pop()
+            if node.var is None:
+                why = leaf_violation(data.constraints, b)
+                if why:
+                    where = ", ".join(f"{k} in [{format_rational(lo)}, {format_rational(hi)}]"
+                                      for k, (lo, hi) in b.items())
+                    return [f"leaf not proved: {why} (box {where})"]
+                continue
+            if node.var not in b:
+                return [f"split on unknown variable {node.var}"]
+            lo, hi = b[node.var]
+            if not lo < node.at < hi:
+                return [f"split point {node.at} of {node.var} outside ({lo}, {hi})"]
+            stack.append((node.low, {**b, node.var: (lo, node.at)}))
+            stack.append((node.high, {**b, node.var: (node.at, hi)}))
+        return []
+
+    def meaning(self, system, data):
+        names = ", ".join(c.name for c in data.constraints)
+        return f"every point of the box satisfies {names}"

@@ -1,0 +1,160 @@
+"""Figures of merit of a simulation: outputs per controller, final values, recovery after holds."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hybrid.formation import SBC, SSC, AutonNavig, Formation, SDoC
+
+from .batch import SimulationResult
+from .controllers import relative_geometry, wrap_angle
+from .obstacles import nearest_obstacle
+
+__all__ = ["controller_outputs", "final_outputs", "hold_recovery", "estimation_errors", "summary"]
+
+
+def controller_outputs(result: SimulationResult, formation: Formation, name: str) -> dict[str, np.ndarray]:
+    """True outputs of controller ``name`` over time, each (S+1, N), with their desired values.
+
+    SBC: ``l``, ``psi``; SSC: ``l_<leader>`` for both leaders; SDoC: ``l``, ``delta``. Returns
+    ``{output: array}`` and ``{output + "_d": desired}`` entries; AutonNavig has no outputs.
+    """
+    if result.poses is None:
+        raise ValueError("simulate with record=True to get outputs")
+    ctrl = formation.controller(name)
+    j = result.robot_index(ctrl.robot)
+    d = formation.robot(ctrl.robot).d
+    poses = result.poses
+    out: dict[str, np.ndarray] = {}
+    if isinstance(ctrl, SBC):
+        l, psi, _, _ = relative_geometry(poses[:, :, result.robot_index(ctrl.leader)], poses[:, :, j], d)
+        out.update(l=l, psi=psi, l_d=ctrl.l_d, psi_d=ctrl.psi_d)
+    elif isinstance(ctrl, SSC):
+        for leader, l_d in zip(ctrl.leaders, ctrl.l_d, strict=True):
+            l, _, _, _ = relative_geometry(poses[:, :, result.robot_index(leader)], poses[:, :, j], d)
+            out[f"l_{leader}"] = l
+            out[f"l_{leader}_d"] = l_d
+    elif isinstance(ctrl, SDoC):
+        l, _, _, _ = relative_geometry(poses[:, :, result.robot_index(ctrl.leader)], poses[:, :, j], d)
+        th = poses[:, :, j, 2]
+        pts = np.stack([poses[:, :, j, 0] + d * np.cos(th), poses[:, :, j, 1] + d * np.sin(th)], axis=-1)
+        delta, _, _ = nearest_obstacle([formation.obstacle(ctrl.obstacle)], pts)
+        out.update(l=l, delta=delta, l_d=ctrl.l_d, delta_d=ctrl.delta0)
+    elif isinstance(ctrl, AutonNavig):
+        pass
+    return out
+
+
+def final_outputs(result: SimulationResult, formation: Formation, copy: int = 0) -> dict[str, dict]:
+    """Final true outputs and their errors for every SBC/SSC/SDoC controller (angles in degrees)."""
+    report = {}
+    for ctrl in formation.controllers:
+        outs = controller_outputs(result, formation, ctrl.name)
+        if not outs:
+            continue
+        entry = {"type": ctrl.kind, "robot": ctrl.robot}
+        for key, value in outs.items():
+            if key.endswith("_d"):
+                continue
+            final = float(value[-1, copy])
+            desired = float(outs[key + "_d"])
+            if key == "psi":
+                err = float(wrap_angle(desired - final))
+                entry["psi_deg"] = math.degrees(desired - err)  # on the branch of psi_d, e.g. 180.7 not -179.3
+                entry["psi_d_deg"] = math.degrees(desired)
+                entry["psi_error_deg"] = math.degrees(err)
+            else:
+                entry[key] = final
+                entry[key + "_d"] = desired
+                entry[key + "_error"] = desired - final
+        report[ctrl.name] = entry
+    return report
+
+
+def hold_recovery(result: SimulationResult, formation: Formation, copy: int = 0, tol_l: float = 0.05,
+                  tol_psi: float = math.radians(5.0)) -> list[dict]:
+    """Per hold: peak output error, and the time from the hold's end until the held robot's SBC
+    outputs are back within ``tol_l`` / ``tol_psi`` for good (None if never)."""
+    out = []
+    times = result.times
+    for hold in formation.simulation.disturbances:
+        f = result.followers.index(hold.robot) if hold.robot in result.followers else None
+        if f is None or result.active is None:
+            continue
+        start_k = int(np.searchsorted(times, hold.start))
+        end = hold.start + hold.duration
+        end_k = int(np.searchsorted(times, end))
+        cname = result.palettes[f][int(result.active[min(start_k, len(times) - 1), copy, f])]
+        ctrl = formation.controller(cname)
+        entry = {"robot": hold.robot, "start": hold.start, "duration": hold.duration, "controller": cname}
+        if isinstance(ctrl, SBC):
+            outs = controller_outputs(result, formation, cname)
+            el = np.abs(outs["l"][:, copy] - ctrl.l_d)
+            ep = np.abs(wrap_angle(outs["psi"][:, copy] - ctrl.psi_d))
+            ok = (el < tol_l) & (ep < tol_psi)
+            entry["separation_before"] = float(outs["l"][max(start_k - 1, 0), copy])
+            entry["peak_separation_error"] = float(el[start_k:].max()) if start_k < len(el) else 0.0
+            entry["peak_bearing_error_deg"] = math.degrees(float(ep[start_k:].max())) if start_k < len(ep) else 0.0
+            bad_after = np.flatnonzero(~ok[end_k:])
+            if end_k >= len(ok):
+                entry["recovery_time"] = None
+            elif len(bad_after) == 0:
+                entry["recovery_time"] = 0.0
+            elif bad_after[-1] == len(ok) - end_k - 1:
+                entry["recovery_time"] = None  # still out of tolerance at the end
+            else:
+                entry["recovery_time"] = float(times[end_k + bad_after[-1] + 1] - end)
+        out.append(entry)
+    return out
+
+
+def estimation_errors(result: SimulationResult, copy: int | None = None, settle: float = 5.0) -> dict:
+    """RMS and max |error| of the EKF estimates (e_theta in degrees) after ``settle`` seconds, per pair."""
+    if result.estimates is None:
+        return {}
+    k0 = int(np.searchsorted(result.times, settle))
+    err = result.estimates[k0:] - result.truth[k0:]
+    err[..., 2] = wrap_angle(err[..., 2])
+    if copy is not None:
+        err = err[:, copy:copy + 1]
+    out = {}
+    for p, (leader, follower) in enumerate(result.pairs):
+        e = err[:, :, p]
+        out[f"{leader}->{follower}"] = {
+            "rms_v": float(np.sqrt(np.mean(e[..., 3] ** 2))), "rms_w": float(np.sqrt(np.mean(e[..., 4] ** 2))),
+            "rms_e_theta_deg": math.degrees(float(np.sqrt(np.mean(e[..., 2] ** 2)))),
+            "rms_range": float(np.sqrt(np.mean(e[..., 0] ** 2 + e[..., 1] ** 2))),
+            "max_abs_e_theta_deg": math.degrees(float(np.max(np.abs(e[..., 2])))),
+        }
+    return out
+
+
+def summary(result: SimulationResult, formation: Formation, copy: int = 0) -> dict:
+    """A JSON-ready report of one copy (plus counts over all copies)."""
+    seq = result.mode_sequence(copy) if result.mode_index is not None else []
+    return {
+        "formation": result.formation,
+        "seed": result.seed,
+        "dt": result.dt,
+        "substeps": result.substeps,
+        "ekf": result.ekf,
+        "copies": result.n_copies,
+        "duration": float(result.times[-1]),
+        "versions": result.versions,
+        "final_outputs": final_outputs(result, formation, copy) if result.poses is not None else {},
+        "final_mode": result.mode_names[int(result.mode_index[-1, copy])] if result.mode_index is not None else None,
+        "mode_sequence": [{"time": t, "mode": m} for t, m in seq],
+        "switches": [vars(e) for e in result.switches if e.copy == copy],
+        "chattering": [vars(e) for e in result.chattering if e.copy == copy],
+        "singularities": [vars(e) for e in result.singularities if e.copy == copy],
+        "event_counts": result.event_counts,
+        "min_obstacle_clearance": {r: float(result.min_clearance[copy, k]) for k, r in enumerate(result.robots)
+                                   if np.isfinite(result.min_clearance[copy, k])},
+        "collision": bool(np.any(result.min_clearance[copy] < 0)),
+        "hold_recovery": hold_recovery(result, formation, copy),
+        "estimation_errors_after_5s": estimation_errors(result, copy),
+        "nonfinite": bool(result.nonfinite[copy]),
+        "nonfinite_copies": [int(n) for n in np.flatnonzero(result.nonfinite)],
+    }

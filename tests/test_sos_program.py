@@ -1,0 +1,147 @@
+"""SOS search machinery: bases, exact reductions, solver status maps, and 'never CERTIFIED from a status'."""
+
+from dataclasses import replace
+from fractions import Fraction
+
+import numpy as np
+import pytest
+from formcert_systems import vanderpol
+
+import verify.solvers as solvers
+from proofs.certificate import Claim
+from proofs.claims import LevelClaimData
+from proofs.exact_psd import gram_polynomial
+from proofs.polynomial import Polynomial
+from proofs.verdict import Verdict
+from verify.solvers import BackendResult, SolverOptions, SolveStatus, clarabel_backend, scs_backend
+from verify.sos import certify_claim
+from verify.sos.basis import half_newton_basis, prune_diagonal
+from verify.sos.program import SosOptions, choose_bases
+from verify.sos.reductions import (
+    NormalizeCoefficients,
+    PsatzData,
+    RawSolution,
+    ReductionChain,
+    ScaleVariables,
+    Translate,
+)
+
+F = Fraction
+
+
+def test_half_newton_basis_excludes_constant_and_high_monomials():
+    # support of x^2 + x^4 y^2 + y^2: half hull = {x, y, x^2 y, x y}, and not 1 or x^3
+    support = [(2, 0), (4, 2), (0, 2)]
+    basis = half_newton_basis(support, 2, 3)
+    assert (0, 0) not in basis and (3, 0) not in basis
+    assert {(1, 0), (0, 1), (2, 1)} <= set(basis)
+    # x y: 2*(1,1) = (2,2) lies in the hull but only off-diagonal terms can produce it -> kept when cross exists
+    pruned = prune_diagonal([(1, 0), (0, 1), (3, 0)], {(2, 0), (0, 2)})
+    assert (3, 0) not in pruned
+
+
+def test_status_maps_only_optimal_is_solved():
+    assert clarabel_backend.STATUS_MAP["Solved"] is SolveStatus.SOLVED
+    assert clarabel_backend.STATUS_MAP["AlmostSolved"] is SolveStatus.INACCURATE
+    assert scs_backend.STATUS_MAP["solved"] is SolveStatus.SOLVED
+    assert scs_backend.STATUS_MAP["solved_inaccurate"] is SolveStatus.INACCURATE
+    assert [k for k, v in clarabel_backend.STATUS_MAP.items() if v is SolveStatus.SOLVED] == ["Solved"]
+    assert [k for k, v in scs_backend.STATUS_MAP.items() if v is SolveStatus.SOLVED] == ["solved"]
+
+
+def _identity_residual(data: PsatzData, sol: RawSolution) -> Polynomial:
+    res = data.target - data.margin.scale(sol.epsilon)
+    hyps, eqs = dict(data.hypotheses), dict(data.equalities)
+    for name, basis, gram in sol.sos:
+        s = gram_polynomial(data.variables, basis, gram)
+        res = res - (s if name == "1" else s * hyps[name])
+    for name, p in sol.free:
+        res = res - p * eqs[name]
+    return res
+
+
+def test_reductions_invert_exactly():
+    v = ("x", "y")
+    x, y = (Polynomial.variable(v, n) for n in v)
+    # identity in the original variables: (x-1)^2 y^2 + 3 = sigma_0 + 1*(g) with g = 2, sigma_0 = (x-1)^2 y^2 + 1
+    g = Polynomial.constant(v, 2)
+    data = PsatzData("t", v, (x - 1) ** 2 * y * y + 3, Polynomial.zero(v), (("g", g),), ())
+    chain_steps = []
+    d = data
+    for step in (Translate((("x", F(1)),)), ScaleVariables((("x", F(4)), ("y", F(1, 2))))):
+        chain_steps.append(step)
+        d = step.apply(d)
+    norm = NormalizeCoefficients.for_data(d)
+    chain_steps.append(norm)
+    d = norm.apply(d)
+    # solve the reduced identity by hand: target' = c * (16 x^2 y^2 / 4) ... build from the reduced data
+    t = d.target
+    k = dict(d.hypotheses)["g"].coefficient((0, 0))
+    coeff_const = t.coefficient((0, 0))
+    lam = coeff_const / 2 / k  # use half of the constant via the hypothesis multiplier
+    rest = t - dict(d.hypotheses)["g"].scale(lam)
+    basis = ((0, 0), (1, 1))
+    gram = ((rest.coefficient((0, 0)), F(0)), (F(0), rest.coefficient((2, 2))))
+    sol = RawSolution(F(0), (("1", basis, gram), ("g", ((0, 0),), ((lam,),))), ())
+    assert _identity_residual(d, sol).is_zero()
+    back = ReductionChain(tuple(chain_steps)).invert(sol, v)
+    assert _identity_residual(data, back).is_zero()
+
+
+def test_bases_for_vanderpol_decrease():
+    system, V = vanderpol()
+    m = Polynomial.variable(system.variables, "x1") ** 2 + Polynomial.variable(system.variables, "x2") ** 2
+    vdot = V.lie_derivative(system.dynamics, system.states)
+    data = PsatzData("decrease", system.variables, m * (V - 2), m, (("Vdot_nonneg", vdot),), ())
+    bases = choose_bases(data, SosOptions())
+    assert bases.total_degree == 4
+    assert (0, 0) not in bases.sigma0 and all(1 <= sum(b) <= 2 for b in bases.sigma0)
+
+
+def _vdp_claim(level=Fraction(2)):  # noqa: B008
+    system, V = vanderpol()
+    return Claim("roa", system, LevelClaimData(V, level))
+
+
+def test_inaccurate_solver_never_certifies(monkeypatch):
+    def fake(problem, options):
+        return BackendResult(options.solver, "fake", SolveStatus.INACCURATE, "AlmostSolved", 0.0)
+
+    monkeypatch.setattr(solvers.clarabel_backend, "solve", fake)
+    monkeypatch.setattr(solvers.scs_backend, "solve", fake)
+    res = certify_claim(_vdp_claim(), SolverOptions(), epsilons={"decrease": F(1, 10**6)})
+    assert res.verdict is Verdict.INCONCLUSIVE and res.certificate is None
+    assert "AlmostSolved" in res.reason
+
+
+def test_perturbed_solution_is_rejected_by_the_checker(monkeypatch):
+    """A solver reporting success with a wrong answer: the checker, not the status, decides."""
+    real = solvers.clarabel_backend.solve
+
+    def lying(problem, options):
+        result = real(problem, options)
+        for var in problem.variables():
+            if var.value is not None and var.name().startswith("Q_"):
+                var.save_value(var.value - 5.0 * np.eye(var.shape[0]))  # still "Solved", but indefinite
+        return result
+
+    monkeypatch.setattr(solvers.clarabel_backend, "solve", lying)
+    res = certify_claim(_vdp_claim(), SolverOptions(retry_other=False), epsilons={"decrease": F(1, 10**6)})
+    assert res.verdict is Verdict.INCONCLUSIVE
+    assert res.check is not None and not res.check.valid and "not PSD" in res.check.reason
+    # and claims that are false are never certified even by an honest solver
+    res = certify_claim(_vdp_claim(F(5, 2)), SolverOptions(), epsilons={"decrease": F(1, 10**6)})
+    assert res.verdict is not Verdict.CERTIFIED
+
+
+@pytest.mark.parametrize("solver", ["clarabel", "scs"])
+def test_both_backends_certify_vanderpol(solver):
+    res = certify_claim(_vdp_claim(), SolverOptions(solver=solver), epsilons={"decrease": F(1, 10**6)})
+    assert res.verdict is Verdict.CERTIFIED, res.reason
+    assert res.certificate.provenance.solver == solver
+    assert res.check.valid
+
+
+def test_unknown_solver_rejected():
+    with pytest.raises(ValueError):
+        solvers.solve(None, replace(SolverOptions(), solver="mosek"))

@@ -1,0 +1,50 @@
+"""``verify check-certificate FILE``: exit 0 valid, 1 invalid (names the identity), 2 unreadable."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from proofs.checker import check_certificate
+from proofs.exceptions import CertificateFormatError
+from proofs.polynomial import format_rational
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "check-certificate", help="check a formcert certificate exactly (rational arithmetic)",
+        description="Re-derive every polynomial of the certificate's claim and check its identities exactly. "
+                    "Exit 0 if valid, 1 if invalid, 2 if the file is unreadable or malformed.")
+    p.add_argument("file", help="certificate JSON (format formcert-certificate/1)")
+    p.add_argument("--json", dest="json_out", metavar="FILE", help="write the check result as JSON")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from proofs.certificate import read_certificate
+
+    try:
+        cert = read_certificate(args.file)
+        result = check_certificate(cert)
+    except (CertificateFormatError, ValueError, RecursionError) as exc:
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        print(f"verify check-certificate: error: {msg}", file=sys.stderr)
+        return 2
+    if getattr(args, "json_out", None):
+        payload = {
+            "valid": result.valid, "failing_identity": result.failing_identity, "reason": result.reason,
+            "claim_kind": result.claim_kind, "meaning": result.meaning, "elapsed_seconds": result.elapsed_seconds,
+            "identities": [{"name": r.name, "valid": r.valid, "reason": r.reason, "epsilon": format_rational(r.epsilon),
+                            "min_pivot": None if r.min_pivot is None else float(r.min_pivot)}
+                           for r in result.identities],
+        }
+        with open(args.json_out, "w", encoding="utf-8") as fh:
+            json.dump(payload, fh, indent=1)
+    if result.valid:
+        print(f"VALID {result.claim_kind}: {result.meaning} ({result.elapsed_seconds:.3f} s)")
+        return 0
+    print(f"INVALID: identity {result.failing_identity}: {result.reason}")
+    return 1

@@ -1,0 +1,131 @@
+"""``verify check-composition CONFIG``: domains, goals, prepares, backchain, switched stability."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+from verify.composition import (
+    CompositionOptions,
+    check_composition,
+    compare_to_baseline,
+    report_to_json,
+    write_certificates,
+)
+
+from ._common import OutputError, add_config_argument, load, versions, write_json_atomic
+
+
+def add_parser(subparsers):
+    p = subparsers.add_parser(
+        "check-composition", help="certify every controller's domain and goal and every prepares relation",
+        description="For a formation config: certify each controller's domain (invariant) and goal (attracting) "
+                    "set follower by follower, decide every 'A prepares B' relation of each robot's palette "
+                    "(CERTIFIED with a certificate, REFUTED with a witness, or INCONCLUSIVE with the reason), "
+                    "backchain to the desired mode, and test the switched system (the paper's candidate (18), a "
+                    "common Lyapunov function, a dwell time). Exit 0 when every required relation is CERTIFIED.")
+    add_config_argument(p)
+    p.add_argument("--json", metavar="FILE", help="write the whole report as JSON")
+    p.add_argument("--certificates", metavar="DIR", help="write every certificate into DIR")
+    p.add_argument("--expect", metavar="BASELINE", help="exit 1 naming each certificate CERTIFIED in BASELINE "
+                                                        "that is not now (or whose margin shrank)")
+    p.add_argument("--no-switched", action="store_true", help="skip the switched-stability analysis")
+    p.add_argument("--seed", type=int, default=None, help="seed of the falsification searches (default: config)")
+    p.add_argument("--quiet", action="store_true", help="no progress messages")
+    return p
+
+
+def _deg(x):
+    return "-" if x is None else f"{math.degrees(x):7.2f}"
+
+
+def format_report(report) -> str:
+    out = []
+    g = report.guards
+    out.append(f"switching rules: {'complete and disjoint' if g.ok else f'{len(g.issues)} issue(s)'}")
+    for i in g.issues:
+        out.append(f"  {i.kind}: {i.robot}: {i.detail}")
+    out.append("")
+    out.append("controllers (domain: |e_l|, |e_psi| [deg], |e_theta| [deg]; goal: |e_theta| [deg]; worst case found)")
+    out.append(f"  {'controller':10s} {'kind':5s} {'verdict':13s} {'dom e_l':>8s} {'e_psi':>7s} {'e_th':>7s} "
+               f"{'goal e_th':>9s} {'worst':>7s} {'time':>6s}")
+    for r in report.controllers.values():
+        d, gl = r.domain, r.goal
+        worst = r.scans.get("goal").inner if r.scans.get("goal") else None
+        out.append(f"  {r.controller:10s} {r.kind:5s} {r.verdict.name:13s} "
+                   f"{(f'{d.e_l:8.3f}' if d else '       -')} {(_deg(d.e_psi) if d else '      -')} "
+                   f"{(_deg(d.e_theta_bound) if d else '      -')} {(_deg(gl.e_theta_bound) if gl else '      -'):>9s} "
+                   f"{_deg(worst)} {r.seconds:5.1f}s" + (f"  ({r.reason})" if r.reason else ""))
+    out.append("")
+    out.append("prepares (A > B: goal(A) inside domain(B) and B's rule)")
+    out.append(f"  {'robot':5s} {'relation':22s} {'req':3s} {'verdict':13s} {'margin':>9s} {'time':>6s}")
+    required = set(report.required_pairs)
+    for p in report.prepares:
+        req = "yes" if (p.robot, p.source, p.target) in required else ""
+        margin = "-" if p.margin is None else f"{p.margin:9.4f}"
+        reason = f"  {p.reason[:110]}" if p.verdict.name != "CERTIFIED" else ""
+        out.append(f"  {p.robot:5s} {p.source + ' > ' + p.target:22s} {req:3s} {p.verdict.name:13s} {margin:>9s} "
+                   f"{p.seconds:5.2f}s{reason}")
+    out.append("")
+    out.append("composition (certified prepares paths to the desired mode)")
+    for robot, paths in report.paths.items():
+        for c, path in paths.items():
+            out.append(f"  {robot}: {c:10s} {' > '.join(path) if path else 'no certified path'}")
+    if report.switched:
+        out.append("")
+        out.append("switched stability")
+        for name, res in report.switched.items():
+            if isinstance(res, dict):
+                verdict = res.get("verdict") or ""
+                if name == "candidate_18":
+                    modes = res.get("modes") or []
+                    verdict = ", ".join(f"{m['mode']}: {m['verdict']}" for m in modes)
+                reason = str(res.get("reason") or res.get("statement") or "")[:140]
+                extra = f" tau <= {res['tau']}" if name == "dwell_time" and res.get("tau") else ""
+                out.append(f"  {name}: {verdict}{extra}  {reason}")
+    out.append("")
+    n_req = sum(1 for r in report.rows if r.required)
+    n_ok = sum(1 for r in report.rows if r.required and r.verdict == "CERTIFIED")
+    out.append(f"required certificates: {n_ok}/{n_req} CERTIFIED; total {report.timings.get('total', 0):.1f} s")
+    out.append("composition: CERTIFIED" if report.ok else "composition: NOT CERTIFIED")
+    return "\n".join(out)
+
+
+def run(args) -> int:
+    formation = load(args.config)
+    baseline = None
+    if args.expect:
+        try:
+            with open(args.expect) as fh:
+                baseline = json.load(fh)
+        except FileNotFoundError:
+            raise OutputError(f"{args.expect}: baseline file not found") from None
+        except json.JSONDecodeError as exc:
+            raise OutputError(f"{args.expect}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    seed = formation.seed if args.seed is None else args.seed
+    start = time.perf_counter()
+
+    def progress(msg):
+        if not args.quiet:
+            sys.stderr.write(f"[{time.perf_counter() - start:6.1f}s] {msg}\n")
+            sys.stderr.flush()
+
+    report = check_composition(formation, args.config, CompositionOptions(switched=not args.no_switched, seed=seed),
+                               progress)
+    files = write_certificates(report, args.certificates) if args.certificates else {}
+    print(format_report(report))
+    if args.json:
+        data = report_to_json(report, files)
+        data["seed"] = seed
+        data["versions"] = versions()
+        write_json_atomic(args.json, data)
+    code = 0 if report.ok else 1
+    if baseline is not None:
+        lost = compare_to_baseline(report, baseline)
+        for line in lost:
+            print(f"LOST {line}")
+        if lost:
+            code = 1
+    return code

@@ -1,0 +1,136 @@
+"""``verify roa SYSTEM.yaml``: largest certified region-of-attraction level of a (fixed) V.
+
+Exit codes: 0 CERTIFIED, 1 REFUTED or INCONCLUSIVE, 2 bad input (one-line message).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from fractions import Fraction
+
+from proofs.certificate import write_certificate
+from proofs.claims import LevelClaimData
+from proofs.polynomial import format_rational
+from proofs.verdict import Verdict, check_witness
+
+__all__ = ["add_parser", "run", "roa_report"]
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "roa", help="certify the largest sublevel set {V <= level} that is a region of attraction",
+        description="Search SOS certificates (Gram matrices, rational rounding) and decide them with the exact "
+                    "checker. Without 'level' in SYSTEM.yaml the level is maximised; with it, that level is "
+                    "certified or refuted by a re-checked counterexample.")
+    p.add_argument("system", help="SYSTEM.yaml (state, dynamics, optional lyapunov/parameters/angles/degrees)")
+    p.add_argument("--json", dest="json_out", metavar="FILE", help="write the result summary as JSON")
+    p.add_argument("--certificate", metavar="FILE", help="write the certificate (formcert-certificate/1)")
+    p.add_argument("--solver", choices=("clarabel", "scs"), default="clarabel", help="SDP solver (default clarabel)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the falsifier's multi-start (default 0)")
+    p.add_argument("--time-limit", type=float, default=60.0, help="seconds per SDP (default 60)")
+    p.add_argument("--no-falsify", action="store_true", help="skip the IPOPT counterexample search")
+    return p
+
+
+def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: float = 60.0,
+               falsify: bool = True, certificate_path: str | None = None) -> tuple[dict, object]:
+    """Run the search for a loaded system; returns (JSON-able summary, RoaResult-or-CertificationResult)."""
+    from verify.falsify import FalsifyOptions, falsify_roa
+    from verify.roa import RoaOptions, certify_roa_level, largest_roa_level, roa_power
+    from verify.solvers import SolverOptions
+    from verify.sos.program import SosOptions
+
+    start = time.perf_counter()
+    options = RoaOptions(solver=SolverOptions(solver=solver, time_limit=time_limit),
+                         sos=SosOptions(multiplier_degree=loaded.multiplier_degree), seed=seed)
+    system, V = loaded.system, loaded.V
+    fals = None
+    t_f = time.perf_counter()
+    if falsify:
+        fals = falsify_roa(system, V, FalsifyOptions(seed=seed))
+    falsify_seconds = time.perf_counter() - t_f
+    summary: dict = {"system": loaded.name, "file": loaded.path, "V": str(V.to_sympy()), "V_source": loaded.V_source,
+                     "solver": solver, "seed": seed}
+    witness_json = None
+    if loaded.level is not None:
+        res = certify_roa_level(system, V, loaded.level, options)
+        verdict, level, cert, check = res.verdict, loaded.level, res.certificate, res.check
+        statuses, timings, reason = res.solver_statuses, res.timings, res.reason
+        if verdict is not Verdict.CERTIFIED and fals is not None and fals.witness is not None:
+            power = roa_power(system, V, options.sos.multiplier_degree)
+            claim = res.claim if res.claim is not None else None
+            from dataclasses import replace
+
+            wit = replace(fals.witness, level=loaded.level)
+            wc = check_witness(wit, claim or _claim(system, V, loaded.level, power))
+            if wc.valid:
+                verdict, reason = Verdict.REFUTED, "counterexample: V <= level and dV/dt >= 0 (re-checked)"
+                witness_json = wit.to_json()
+        summary.update({"sdp_level": None, "power": roa_power(system, V, options.sos.multiplier_degree)})
+        if verdict is not Verdict.CERTIFIED:
+            cert = None if verdict is Verdict.REFUTED else cert
+    else:
+        upper = fals.upper_bound if fals is not None else None
+        res = largest_roa_level(system, V, options, upper_bound=upper)
+        verdict, level, cert, check = res.verdict, res.level, res.certificate, res.check
+        statuses, timings, reason = res.solver_statuses, res.timings, res.reason
+        summary.update({"sdp_level": res.sdp_level, "power": res.power,
+                        "attempts": [{"level": format_rational(a.level), "verdict": a.verdict.value,
+                                      "reason": a.reason, "seconds": round(a.seconds, 4)} for a in res.attempts]})
+    written = None
+    if certificate_path and cert is not None and verdict is Verdict.CERTIFIED:
+        write_certificate(cert, certificate_path)
+        written = certificate_path
+    summary.update({
+        "verdict": verdict.value,
+        "level": None if level is None else format_rational(level),
+        "level_float": None if level is None else float(level),
+        "upper_bound": None if fals is None else fals.upper_bound,
+        "witness": witness_json if witness_json else (None if fals is None or fals.witness is None
+                                                      else fals.witness.to_json()),
+        "timings": {"build": timings.build, "solve": timings.solve, "check": timings.check,
+                    "falsify": falsify_seconds, "total": time.perf_counter() - start},
+        "solver_status": list(statuses),
+        "certificate": written,
+        "check": None if check is None else {
+            "valid": check.valid, "failing_identity": check.failing_identity, "reason": check.reason,
+            "identities": [{"name": r.name, "epsilon": format_rational(r.epsilon),
+                            "min_pivot": None if r.min_pivot is None else float(r.min_pivot)}
+                           for r in check.identities]},
+        "reason": reason,
+    })
+    return summary, res
+
+
+def _claim(system, V, level: Fraction, power: int):
+    from proofs.certificate import Claim
+
+    return Claim("roa", system, LevelClaimData(V, level, power))
+
+
+def run(args: argparse.Namespace) -> int:
+    from verify.system_file import SystemFileError, load_system_file
+
+    try:
+        loaded = load_system_file(args.system)
+    except SystemFileError as exc:
+        print(f"verify roa: error: {exc}", file=sys.stderr)
+        return 2
+    summary, _ = roa_report(loaded, args.solver, args.seed, args.time_limit, not args.no_falsify,
+                            args.certificate)
+    if args.json_out:
+        try:
+            with open(args.json_out, "w", encoding="utf-8") as fh:
+                json.dump(summary, fh, indent=1)
+        except OSError as exc:
+            print(f"verify roa: error: cannot write {args.json_out}: {exc.strerror}", file=sys.stderr)
+            return 2
+    lvl = summary["level_float"]
+    print(f"{summary['verdict'].upper()} {loaded.name}: level {summary['level']}"
+          + (f" (~{lvl:.6g})" if lvl is not None else "")
+          + (f", upper bound {summary['upper_bound']:.6g}" if summary["upper_bound"] is not None else "")
+          + (f"; {summary['reason']}" if summary["reason"] else ""))
+    return 0 if summary["verdict"] == Verdict.CERTIFIED.value else 1

@@ -1,0 +1,253 @@
+"""The composition check: every controller's domain and goal, every prepares relation, the backchain to
+the desired mode, and the switched-stability verdicts, as one frozen report.
+
+Which relations a config *requires*: the certificates (domain and goal) of every controller of the
+desired mode and of every leader-following controller of a switching robot's palette, and for each
+such controller A of robot k, "A prepares D_k" where D_k is k's controller in the desired mode.
+Everything else (reverse relations, AutonNavig, SDoC, the paper's candidate Lyapunov function) is
+reported but does not decide the exit code.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hybrid.formation import SBC, SSC, Formation
+from proofs.certificate import write_certificate
+from proofs.verdict import Verdict
+from verify.formation.domains import ControllerResult, DomainOptions, certify_controllers
+from verify.formation.prepares import PreparesOptions, PreparesResult, decide_prepares
+from verify.guards_check import GuardReport, check_guards
+
+__all__ = ["CompositionOptions", "CertificateRow", "CompositionReport", "check_composition", "report_to_json",
+           "compare_to_baseline"]
+
+
+@dataclass(frozen=True)
+class CompositionOptions:
+    domains: DomainOptions = DomainOptions()
+    prepares: PreparesOptions = PreparesOptions()
+    switched: bool = True
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class CertificateRow:
+    """One line of the certificate table: a stable id, its verdict and a bigger-is-better margin."""
+
+    id: str
+    verdict: str
+    margin: float | None
+    required: bool
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class CompositionReport:
+    config: str
+    guards: GuardReport
+    controllers: dict[str, ControllerResult]
+    prepares: tuple[PreparesResult, ...]
+    required_pairs: tuple[tuple[str, str, str], ...]
+    paths: dict[str, dict[str, tuple[str, ...] | None]]
+    switched: dict
+    rows: tuple[CertificateRow, ...]
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return all(r.verdict == "CERTIFIED" for r in self.rows if r.required)
+
+
+def _follows(ctrl) -> bool:
+    return isinstance(ctrl, SBC | SSC)
+
+
+def _required(formation: Formation) -> tuple[set[str], list[tuple[str, str, str]]]:
+    desired = formation.mode(formation.desired_mode)
+    controllers = {c for _, c in desired.assignment if _follows(formation.controller(c))}
+    pairs = []
+    for robot, target in desired.assignment:
+        if not formation.rules_of(robot):
+            continue
+        for ctrl in formation.palette(robot):
+            if ctrl.name != target and _follows(ctrl):
+                controllers.add(ctrl.name)
+                pairs.append((robot, ctrl.name, target))
+    return controllers, pairs
+
+
+def _backchain(formation: Formation, prepares: tuple[PreparesResult, ...]) -> dict:
+    """For each robot and controller, a certified prepares path to the desired controller (or None)."""
+    desired = formation.mode(formation.desired_mode)
+    out: dict[str, dict[str, tuple[str, ...] | None]] = {}
+    for robot, target in desired.assignment:
+        edges = {}
+        for p in prepares:
+            if p.robot == robot and p.verdict is Verdict.CERTIFIED:
+                edges.setdefault(p.source, []).append(p.target)
+        paths: dict[str, tuple[str, ...] | None] = {target: (target,)}
+        frontier = [target]
+        while frontier:
+            nxt = []
+            for node in frontier:
+                for src, tgts in edges.items():
+                    if node in tgts and src not in paths:
+                        paths[src] = (src, *paths[node])
+                        nxt.append(src)
+            frontier = nxt
+        out[robot] = {c.name: paths.get(c.name) for c in formation.palette(robot)}
+    return out
+
+
+def check_composition(formation: Formation, config: str, options: CompositionOptions = CompositionOptions(),
+                      progress=None) -> CompositionReport:
+    say = progress or (lambda msg: None)
+    timings: dict[str, float] = {}
+    t0 = time.perf_counter()
+    say("checking the switching rules (z3)")
+    guards = check_guards(formation)
+    timings["guards"] = time.perf_counter() - t0
+
+    t1 = time.perf_counter()
+    controllers = certify_controllers(formation, options.domains, progress=say)
+    timings["controllers"] = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    required_ctrl, required_pairs = _required(formation)
+    prepares = []
+    for robot in formation.followers:
+        palette = [c.name for c in formation.palette(robot)]
+        if len(palette) < 2:
+            continue
+        for a in palette:
+            for b in palette:
+                if a != b:
+                    say(f"deciding {a} prepares {b}")
+                    prepares.append(decide_prepares(formation, robot, a, b, controllers, options.prepares))
+    prepares = tuple(prepares)
+    timings["prepares"] = time.perf_counter() - t2
+
+    switched = {}
+    if options.switched:
+        t3 = time.perf_counter()
+        say("switched stability: the paper's candidate (18), common Lyapunov function, dwell time")
+        switched = _switched(formation, options.seed)
+        timings["switched"] = time.perf_counter() - t3
+
+    rows = []
+    for name, r in controllers.items():
+        req = name in required_ctrl
+        dom_margin = r.domain.e_l if r.domain else None
+        goal_margin = (math.pi - r.goal.e_theta_bound) if r.goal else None
+        verdict = r.verdict.name
+        rows.append(CertificateRow(f"controller/{name}/domain", verdict if r.domain else _not(verdict), dom_margin,
+                                   req, r.reason))
+        rows.append(CertificateRow(f"controller/{name}/goal", verdict if r.goal else _not(verdict), goal_margin, req,
+                                   r.reason))
+    pair_set = set(required_pairs)
+    for p in prepares:
+        rows.append(CertificateRow(f"prepares/{p.robot}/{p.source}>{p.target}", p.verdict.name, p.margin,
+                                   (p.robot, p.source, p.target) in pair_set, p.reason))
+    timings["total"] = time.perf_counter() - t0
+    return CompositionReport(config, guards, controllers, prepares, tuple(required_pairs),
+                             _backchain(formation, prepares), switched, tuple(rows), timings)
+
+
+def _not(verdict: str) -> str:
+    return "INCONCLUSIVE" if verdict == "CERTIFIED" else verdict
+
+
+def _switched(formation: Formation, seed: int) -> dict:
+    """The switched-stability verdicts (findings about the paper; they never decide the exit code)."""
+    try:
+        from verify.formation import switched as sw
+    except ImportError as exc:  # pragma: no cover - the module ships with formcert
+        return {"error": str(exc)}
+    out: dict = {}
+    for name, fn in (("candidate_18", lambda: sw.test_candidate_18(formation, options=sw.SearchOptions(seed=seed))),
+                     ("common_lyapunov", lambda: sw.common_lyapunov_search(formation)),
+                     ("dwell_time", lambda: sw.dwell_time(formation))):
+        try:
+            out[name] = sw.to_json(fn())
+        except (ValueError, LookupError, NotImplementedError) as exc:
+            out[name] = {"verdict": "INCONCLUSIVE", "reason": f"not applicable to this config: {exc}"}
+    return out
+
+
+def _region_json(region):
+    if region is None:
+        return None
+    return {"e_l": region.e_l, "e_psi_deg": math.degrees(region.e_psi), "rho": region.rho,
+            "e_theta_deg": math.degrees(region.e_theta_bound)}
+
+
+def report_to_json(report: CompositionReport, certificate_files: dict[str, str] | None = None) -> dict:
+    files = certificate_files or {}
+    return {
+        "config": report.config,
+        "verdict": "CERTIFIED" if report.ok else "NOT CERTIFIED",
+        "guards": {"ok": report.guards.ok, "issues": [
+            {"kind": i.kind, "robot": i.robot, "rules": list(i.rules), "witness": i.witness, "detail": i.detail}
+            for i in report.guards.issues]},
+        "controllers": [{
+            "name": r.controller, "robot": r.robot, "kind": r.kind, "verdict": r.verdict.name, "reason": r.reason,
+            "domain": _region_json(r.domain), "goal": _region_json(r.goal),
+            "envelope": None if r.envelope is None else {"v_lo": float(r.envelope.v_lo), "v_hi": float(r.envelope.v_hi),
+                                                           "w": float(r.envelope.w)},
+            "worst_case": {k: {"inner_deg": math.degrees(s.inner), "outer_deg": math.degrees(s.outer)}
+                           for k, s in r.scans.items()},
+            "certificates": {n: files.get(f"{r.controller}/{n}") for n, _ in r.certificates},
+            "seconds": r.seconds} for r in report.controllers.values()],
+        "prepares": [{
+            "robot": p.robot, "source": p.source, "target": p.target, "verdict": p.verdict.name,
+            "required": (p.robot, p.source, p.target) in set(report.required_pairs), "reason": p.reason,
+            "margin": p.margin, "witness": p.witness, "leaves": p.leaves, "seconds": p.seconds,
+            "certificate": files.get(f"prepares/{p.robot}/{p.source}>{p.target}")} for p in report.prepares],
+        "paths": {robot: {c: (list(p) if p else None) for c, p in m.items()} for robot, m in report.paths.items()},
+        "switched": report.switched,
+        "certificates": [{"id": r.id, "verdict": r.verdict, "margin": r.margin, "required": r.required}
+                         for r in report.rows],
+        "timings": report.timings,
+    }
+
+
+def write_certificates(report: CompositionReport, directory: str | Path) -> dict[str, str]:
+    """Write every certificate as JSON; returns id -> file path."""
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for r in report.controllers.values():
+        for name, cert in r.certificates:
+            if cert is None:
+                continue
+            path = directory / f"{r.controller}.{name}.json"
+            write_certificate(cert, path)
+            out[f"{r.controller}/{name}"] = str(path)
+    for p in report.prepares:
+        if p.certificate is not None:
+            path = directory / f"prepares.{p.robot}.{p.source}.{p.target}.json"
+            write_certificate(p.certificate, path)
+            out[f"prepares/{p.robot}/{p.source}>{p.target}"] = str(path)
+    return out
+
+
+def compare_to_baseline(report: CompositionReport, baseline: dict) -> list[str]:
+    """Each certificate the baseline has CERTIFIED that is not now, or whose margin shrank too much."""
+    tolerance = float(baseline.get("tolerance", 0.05))
+    now = {r.id: r for r in report.rows}
+    lost = []
+    for row in baseline.get("certificates", []):
+        if row.get("verdict") != "CERTIFIED":
+            continue
+        cur = now.get(row["id"])
+        if cur is None or cur.verdict != "CERTIFIED":
+            lost.append(f"{row['id']}: was CERTIFIED, now {cur.verdict if cur else 'missing'}")
+            continue
+        old = row.get("margin")
+        if old is not None and cur.margin is not None and old > 0 and cur.margin < old * (1 - tolerance):
+            lost.append(f"{row['id']}: margin shrank from {old:.6g} to {cur.margin:.6g} (tolerance {tolerance:.0%})")
+    return lost

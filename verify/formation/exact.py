@@ -1,0 +1,47 @@
+"""Exact conversions between the config's floats and the rationals certificates are stated in."""
+
+from __future__ import annotations
+
+import math
+from fractions import Fraction
+
+import mpmath
+
+__all__ = ["to_fraction", "arc_box", "outward"]
+
+# Padding that covers float rounding of trigonometric values (|error| <= 2 ulp at magnitude <= 1).
+_PAD = 1e-15
+
+
+def to_fraction(x: float) -> Fraction:
+    """The decimal the user wrote (``0.1`` -> ``1/10``), exactly: floats from YAML round-trip via repr."""
+    return Fraction(repr(float(x)))
+
+
+_GRID = 10**9  # short rationals keep the exact checker fast
+
+
+def outward(lo: float, hi: float, pad: float = _PAD) -> tuple[Fraction, Fraction]:
+    """A short rational interval (grid 1e-9) containing ``[lo, hi]`` despite float rounding of both ends."""
+    a = Fraction(lo - pad - abs(lo) * pad)
+    b = Fraction(hi + pad + abs(hi) * pad)
+    return Fraction(math.floor(a * _GRID), _GRID), Fraction(math.ceil(b * _GRID), _GRID)
+
+
+def arc_box(center: float, half_width: float) -> tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction]]:
+    """Rational boxes containing ``cos`` and ``sin`` of every angle in ``[center - hw, center + hw]``.
+
+    Computed with interval arithmetic (mpmath.iv, outward rounding), then padded outward again.
+    """
+    if half_width < 0:
+        raise ValueError("half_width must be nonnegative")
+    if half_width >= math.pi:
+        return (Fraction(-1), Fraction(1)), (Fraction(-1), Fraction(1))
+    iv = mpmath.iv
+    with mpmath.workprec(80):
+        arc = iv.mpf([center - half_width - 1e-12, center + half_width + 1e-12])
+        c, s = iv.cos(arc), iv.sin(arc)
+        cb = outward(float(c.a), float(c.b))
+        sb = outward(float(s.a), float(s.b))
+    clamp = lambda b: (max(b[0], Fraction(-1)), min(b[1], Fraction(1)))
+    return clamp(cb), clamp(sb)

@@ -1,0 +1,238 @@
+"""Internal (orientation) dynamics of a follower, as exact polynomial systems for certificates.
+
+The outputs of SBC and SSC obey exact linear dynamics (claims ``eq5``/``eq8`` of ``verify derive``);
+what needs a proof is the internal dynamics :math:`e_\\theta = \\theta_i - \\theta_j`, equation (13):
+
+.. math::
+
+    \\dot e_\\theta = \\omega_i - \\omega_j(e_\\theta, \\text{outputs}, v_i, \\omega_i, \\dots).
+
+The follower's :math:`\\omega_j` is the control law (by default the one *derived* by input-output
+linearisation in :mod:`hybrid.kinematics`; tests substitute mutated laws). Everything the internal
+dynamics depend on besides :math:`e_\\theta` becomes a bounded, possibly time-varying parameter:
+
+* the leader's inputs :math:`v_i \\in [V_{lo}, V_{hi}]`, :math:`|\\omega_i| \\le W` (Theorem 2.1's
+  assumptions, or a leader's own certified envelope in a cascade);
+* the output errors :math:`|e_l| \\le E_l`, :math:`|k_2 e_\\psi| \\le k_2 E_\\psi`, and the actual
+  bearing through a rational box around :math:`(\\cos\\psi, \\sin\\psi)` for :math:`|\\psi-\\psi^d|\\le E_\\psi`.
+
+A claim "for all parameters in the box" is pointwise in time, so it holds for time-varying
+parameters too. :math:`e_\\theta` is recast exactly as :math:`(s, c) = (\\sin e_\\theta, \\cos e_\\theta)`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+from functools import cache
+
+import sympy as sp
+
+from hybrid.formation import SBC, SSC
+from proofs.certificate import AngleRecast, OriginalSystem, SystemSpec
+from proofs.polynomial import Polynomial
+
+from .exact import arc_box, to_fraction
+
+__all__ = ["Envelope", "OutputBox", "InternalModel", "sbc_internal_model", "ssc_internal_model",
+           "SBC_PARAMETERS", "SSC_PARAMETERS"]
+
+E = sp.Symbol("e", real=True)
+S_E, C_E = sp.Symbol("s_e", real=True), sp.Symbol("c_e", real=True)
+STATES = ("s_e", "c_e")
+SBC_PARAMETERS = ("v_l", "w_l", "e_l", "b", "c_psi", "s_psi")
+SSC_PARAMETERS = ("v_i", "v_j", "w_i", "e_li", "e_lj", "c_pi", "s_pi", "c_pj", "s_pj", "c_dt", "s_dt")
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Bounds on a leader's inputs: :math:`v \\in [v_{lo}, v_{hi}]`, :math:`|\\omega| \\le w`."""
+
+    v_lo: Fraction
+    v_hi: Fraction
+    w: Fraction
+
+    @classmethod
+    def from_floats(cls, v_lo, v_hi, w) -> Envelope:
+        return cls(to_fraction(v_lo), to_fraction(v_hi), to_fraction(w))
+
+
+@dataclass(frozen=True)
+class OutputBox:
+    """Half-widths of the output errors the internal-dynamics claim allows (radians for bearings)."""
+
+    e_l: Fraction
+    e_psi: Fraction = Fraction(0)
+
+
+@dataclass(frozen=True)
+class InternalModel:
+    """The internal dynamics of one controller as a polynomial system plus its provenance."""
+
+    controller: str
+    system: SystemSpec
+    e_dot: sp.Expr  # in e and the parameter symbols (trig of e kept): the original dynamics
+    parameters: tuple[str, ...]
+    box: tuple[tuple[Fraction, Fraction], ...]
+    follower_inputs: tuple[sp.Expr, sp.Expr] | None = None  # (v, w) of the follower, same symbols
+
+    def polynomial(self, expr: sp.Expr) -> Polynomial:
+        """An expression in ``e`` (through sin/cos) and the parameters, recast exactly into (s_e, c_e)."""
+        return _recast(expr, self.parameters)
+
+    def e_dot_numeric(self):
+        """``f(e, *params) -> e'`` (numpy), for falsification and plots."""
+        syms = [E] + [sp.Symbol(p, real=True) for p in self.parameters]
+        return sp.lambdify(syms, self.e_dot, "numpy")
+
+
+def _q(x: Fraction) -> sp.Rational:
+    return sp.Rational(x.numerator, x.denominator)
+
+
+def reduce_circles(expr: sp.Expr, pairs) -> sp.Expr:
+    """Reduce modulo :math:`s^2 + c^2 - 1` for each parameter pair ``(s, c)`` (exact on the circle).
+
+    The bearing parameters live on the unit circle; reducing there (``s^2 -> 1 - c^2``) gives the same
+    function on the circle and removes the squares that would make the dynamics non-multilinear.
+    """
+    expr = sp.expand(expr)
+    for s_sym, c_sym in pairs:
+        expr = sp.expand(expr.subs({s_sym**2: 1 - c_sym**2}))
+        poly = sp.Poly(expr, s_sym)
+        out = 0
+        for (k,), coeff in poly.terms():
+            q, r = divmod(k, 2)
+            out += coeff * (1 - c_sym**2) ** q * s_sym**r
+        expr = sp.expand(out)
+    return expr
+
+
+def _recast(expr: sp.Expr, params: tuple[str, ...]) -> Polynomial:
+    trig = sp.expand(sp.expand_trig(sp.expand(expr)))
+    poly = sp.expand(trig.subs({sp.sin(E): S_E, sp.cos(E): C_E}))
+    if E in poly.free_symbols:
+        raise ValueError("internal dynamics depend on e outside sin/cos")
+    return Polynomial.from_sympy(poly, STATES + params)
+
+
+def _polynomial_system(e_dot: sp.Expr, params: tuple[str, ...], box) -> SystemSpec:
+    """Recast ``e' = e_dot`` exactly into ``(s_e, c_e)`` and wrap it as a SystemSpec."""
+    variables = STATES + params
+    g = _recast(e_dot, params)
+    s, c = Polynomial.variable(variables, "s_e"), Polynomial.variable(variables, "c_e")
+    original = OriginalSystem(("e",), (sp.sstr(e_dot),))
+    return SystemSpec(
+        states=STATES, parameters=params, dynamics=(c * g, -(s * g)), equilibrium=(Fraction(0), Fraction(1)),
+        parameter_box=tuple(box), angles=(AngleRecast("e", "s_e", "c_e"),), original=original,
+    )
+
+
+@cache
+def _derived_sbc_w() -> sp.Expr:
+    from hybrid.kinematics import sbc_linearization
+
+    return sbc_linearization().w
+
+
+@cache
+def _derived_sbc_v() -> sp.Expr:
+    from hybrid.kinematics import sbc_linearization
+
+    return sbc_linearization().v
+
+
+@cache
+def _derived_ssc_w() -> sp.Expr:
+    from hybrid.kinematics import ssc_linearization
+
+    return ssc_linearization().w
+
+
+def sbc_internal_model(ctrl: SBC, d: float, env: Envelope, box: OutputBox,
+                       law_w: sp.Expr | None = None, law_v: sp.Expr | None = None) -> InternalModel:
+    """Internal dynamics of SB_ijC with the leader's inputs in ``env`` and outputs in ``box``.
+
+    ``law_w`` is the follower's angular velocity in the symbols of :func:`hybrid.kinematics.sbc_linearization`
+    (``s_ij, b_ij, l_ij, psi_ij, theta_i, theta_j, v_i, omega_i, d``); default: the derived law.
+    """
+    w_law = law_w if law_w is not None else _derived_sbc_w()
+    sym = {str(s): s for s in w_law.free_symbols}
+    v, w, el, b, cp, spsi = (sp.Symbol(p, real=True) for p in SBC_PARAMETERS)
+    psi = sym.get("psi_ij", sp.Symbol("psi_ij", real=True))
+    theta_i = sym.get("theta_i", sp.Symbol("theta_i", real=True))
+    theta_j = sym.get("theta_j", sp.Symbol("theta_j", real=True))
+    subs = {
+        sym.get("s_ij", sp.Symbol("s_ij")): _q(to_fraction(ctrl.k1)) * el,
+        sym.get("b_ij", sp.Symbol("b_ij")): b,
+        sym.get("l_ij", sp.Symbol("l_ij")): _q(to_fraction(ctrl.l_d)) - el,
+        sym.get("d", sp.Symbol("d")): _q(to_fraction(d)),
+        sym.get("v_i", sp.Symbol("v_i")): v,
+        sym.get("omega_i", sp.Symbol("omega_i")): w,
+        theta_i: E + theta_j,
+    }
+    def follower(law):
+        out = sp.expand_trig(sp.expand(law.subs(subs)))
+        return reduce_circles(out.subs({sp.sin(psi): spsi, sp.cos(psi): cp}), [(spsi, cp)])
+
+    w_follower = follower(w_law)
+    v_follower = follower(law_v if law_v is not None else _derived_sbc_v())
+    e_dot = reduce_circles(sp.expand(w - w_follower), [(spsi, cp)])
+    if theta_j in e_dot.free_symbols or psi in e_dot.free_symbols:
+        raise ValueError("SBC internal dynamics did not reduce to (e, parameters)")
+    (clo, chi), (slo, shi) = arc_box(ctrl.psi_d, float(box.e_psi))
+    k2 = to_fraction(ctrl.k2)
+    pbox = ((env.v_lo, env.v_hi), (-env.w, env.w), (-box.e_l, box.e_l), (-k2 * box.e_psi, k2 * box.e_psi),
+            (clo, chi), (slo, shi))
+    return InternalModel(ctrl.name, _polynomial_system(e_dot, SBC_PARAMETERS, pbox), e_dot, SBC_PARAMETERS, pbox,
+                         (v_follower, w_follower))
+
+
+def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, box: OutputBox,
+                       bearings: tuple[tuple[float, float], tuple[float, float]],
+                       relative_heading: tuple[float, float], law_w: sp.Expr | None = None,
+                       orientation: int | None = None) -> tuple[InternalModel, Polynomial, int]:
+    """Internal dynamics of S_ikS_jkC, :math:`e = \\theta_i - \\theta_k` (first leader), time-rescaled.
+
+    The law divides by :math:`d\\sin(\\gamma_{jk} - \\gamma_{ik})`, which does not depend on :math:`e`.
+    The returned system is the internal dynamics multiplied by ``orientation * den`` (``den`` that
+    denominator as a polynomial in the parameters, ``orientation`` its sign on the box): a positive
+    time rescaling, which preserves invariant and attracting sets. Returns ``(model, D, orientation)``
+    with ``D = orientation * den``, whose positivity on the box must be certified separately.
+
+    ``bearings`` are ``(centre, half-width)`` of the actual bearings psi_ik, psi_jk; ``relative_heading``
+    the same for theta_i - theta_j (Theorem 2.2's :math:`\\delta_\\theta`).
+    """
+    w_law = law_w if law_w is not None else _derived_ssc_w()
+    sym = {str(s): s for s in w_law.free_symbols}
+    get = lambda n: sym.get(n, sp.Symbol(n, real=True))
+    vi, vj, wi, eli, elj, cpi, spi, cpj, spj, cdt, sdt = (sp.Symbol(p, real=True) for p in SSC_PARAMETERS)
+    dt = sp.Symbol("dtheta", real=True)
+    k1 = _q(to_fraction(ctrl.k1))
+    subs = {
+        get("s_ik"): k1 * eli, get("s_jk"): k1 * elj, get("d"): _q(to_fraction(d)),
+        get("v_i"): vi, get("v_j"): vj,
+        get("theta_i"): E + get("theta_k"), get("theta_j"): E + get("theta_k") - dt,
+    }
+    num, den = sp.fraction(sp.together(w_law.subs(subs)))
+    trig = {sp.sin(get("psi_ik")): spi, sp.cos(get("psi_ik")): cpi, sp.sin(get("psi_jk")): spj,
+            sp.cos(get("psi_jk")): cpj, sp.sin(dt): sdt, sp.cos(dt): cdt}
+    pairs = [(spi, cpi), (spj, cpj), (sdt, cdt)]
+    num = reduce_circles(sp.expand(sp.expand_trig(sp.expand(num))).subs(trig), pairs)
+    den = reduce_circles(sp.expand(sp.expand_trig(sp.expand(den))).subs(trig), pairs)
+    if den.has(E):
+        raise ValueError("SSC determinant depends on e; cannot rescale time")
+    params = SSC_PARAMETERS
+    (ci_lo, ci_hi), (si_lo, si_hi) = arc_box(*bearings[0])
+    (cj_lo, cj_hi), (sj_lo, sj_hi) = arc_box(*bearings[1])
+    (cd_lo, cd_hi), (sd_lo, sd_hi) = arc_box(*relative_heading)
+    pbox = ((env_i.v_lo, env_i.v_hi), (env_j.v_lo, env_j.v_hi), (-env_i.w, env_i.w), (-box.e_l, box.e_l),
+            (-box.e_l, box.e_l), (ci_lo, ci_hi), (si_lo, si_hi), (cj_lo, cj_hi), (sj_lo, sj_hi), (cd_lo, cd_hi),
+            (sd_lo, sd_hi))
+    if orientation is None:
+        centre = {sp.Symbol(p, real=True): _q((lo + hi) / 2) for p, (lo, hi) in zip(params, pbox, strict=True)}
+        orientation = 1 if den.subs(centre) > 0 else -1
+    e_dot_scaled = sp.expand(orientation * (den * wi - num))
+    D = Polynomial.from_sympy(sp.expand(orientation * den), STATES + params)
+    model = InternalModel(ctrl.name, _polynomial_system(e_dot_scaled, params, pbox), e_dot_scaled, params, pbox)
+    return model, D, orientation

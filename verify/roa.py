@@ -1,0 +1,449 @@
+"""Level-set programs: largest certified region of attraction of a fixed V, smallest attracting level,
+and a V-s alternation that searches V.
+
+Every level reported as certified comes from :func:`proofs.checker.check_certificate` accepting the
+certificate for exactly that (rational) level. The search first solves the level-maximising SDP (the
+``roa`` obligation is affine in the level), then backs off / bisects downwards until the checker
+accepts, stopping when the certified level is within ``relative_tolerance`` of the largest level the
+SDP found feasible.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from fractions import Fraction
+
+import numpy as np
+
+from proofs.certificate import Certificate, Claim, SystemSpec
+from proofs.checker import CheckResult
+from proofs.claims import AttractingClaimData, LevelClaimData, get_claim_kind
+from proofs.polynomial import Polynomial
+from proofs.verdict import Verdict, Witness
+from verify.solvers import SolverOptions, SolveStatus
+from verify.sos.certify import (
+    CertificationResult,
+    Timings,
+    _chain,
+    certify_claim,
+    equilibrium_shift,
+    obligation_data,
+    round_down_rational,
+)
+from verify.sos.program import SosOptions, solve_psatz
+
+__all__ = ["state_balancing", "RoaOptions", "LevelAttempt", "RoaResult", "roa_power", "largest_roa_level",
+           "certify_roa_level", "smallest_attracting_level", "AttractingResult", "alternate_lyapunov",
+           "AlternationResult"]
+
+
+@dataclass(frozen=True)
+class RoaOptions:
+    """Options of the level searches.
+
+    Attributes
+    ----------
+    relative_tolerance : float
+        Stop when the certified level is within this fraction of the largest SDP-feasible level.
+    max_attempts : int
+        Cap on certificate attempts (back-offs plus bisection steps).
+    epsilon_relative : float
+        The strictness margin of the decrease identity, relative to the level.
+    """
+
+    solver: SolverOptions = SolverOptions()
+    # a degree-2 multiplier of Vdot (with the power k of m raised to match) is tight on all test problems;
+    # degree 0 is cheaper but can lose several per cent (e.g. 0.739 instead of 0.786 on a 3-state system)
+    sos: SosOptions = SosOptions(multiplier_degree=2)
+    relative_tolerance: float = 1e-3
+    max_attempts: int = 14
+    epsilon_relative: float = 1e-6
+    backoffs: tuple[float, ...] = (2.5e-4, 1e-3, 4e-3, 1.6e-2, 6.4e-2, 0.25, 0.5, 0.75)
+    seed: int | None = None
+    balance_states: bool = True  # scale states by powers of two so the quadratic part of V is ~ identity
+
+
+@dataclass(frozen=True)
+class LevelAttempt:
+    level: Fraction
+    verdict: Verdict
+    reason: str
+    seconds: float
+
+
+@dataclass(frozen=True)
+class RoaResult:
+    """Outcome of :func:`largest_roa_level` (``level`` is the certified one, or None)."""
+
+    verdict: Verdict
+    level: Fraction | None
+    certificate: Certificate | None
+    check: CheckResult | None
+    sdp_level: float | None
+    upper_bound: float | None
+    attempts: tuple[LevelAttempt, ...]
+    timings: Timings
+    solver: str
+    solver_statuses: tuple[str, ...]
+    reason: str = ""
+    power: int = 1
+    witness: Witness | None = None
+    notes: dict[str, object] = field(default_factory=dict)
+
+
+def roa_power(system: SystemSpec, V: Polynomial, multiplier_degree: int = 0) -> int:
+    """Power k of :math:`\\|x-x^*\\|^{2k}` matching the degree of :math:`\\dot V` times its multiplier.
+
+    The leading forms of :math:`m(V-\\gamma)` and :math:`\\sigma\\dot V` must be comparable, else the SOS
+    multiplier is forced to a constant and the Gram margin to zero.
+    """
+    vdot = V.lie_derivative(system.dynamics, system.states)
+    need = vdot.degree() + multiplier_degree - V.degree()
+    return max(1, -(-need // 2))
+
+
+def state_balancing(system: SystemSpec, V: Polynomial) -> dict[str, Fraction]:
+    """Powers of two :math:`d_i \\approx (\\partial^2 V/\\partial x_i^2 / 2)^{-1/2}` at the equilibrium.
+
+    Substituting :math:`x_i = d_i y_i` makes the diagonal of V's quadratic part about one, which balances
+    the Gram matrices; the reduction is undone exactly (:class:`~verify.sos.reductions.ScaleVariables`).
+    """
+    from verify.sos.reductions import power_of_two
+
+    point = dict(zip(system.states, system.equilibrium, strict=True)) | {p: Fraction(0) for p in system.parameters}
+    recast = {a.sin_name for a in system.angles} | {a.cos_name for a in system.angles}
+    out = {}
+    for x in system.states:
+        if x in recast:
+            continue  # s, c live on the unit circle already
+        curvature = float(V.diff(x).diff(x).evaluate(point)) / 2
+        if curvature > 0:
+            out[x] = power_of_two(curvature**-0.5)
+    return {k: v for k, v in out.items() if v != 1}
+
+
+def _roa_claim(system: SystemSpec, V: Polynomial, level: Fraction, power: int,
+               scaling: dict[str, Fraction] | None = None) -> Claim:
+    # weights 1/d_i^2 make the distance m isotropic in the balanced coordinates
+    weights = None
+    if scaling:
+        weights = tuple(1 / scaling[x] ** 2 if x in scaling else Fraction(1) for x in system.states)
+    return Claim("roa", system, LevelClaimData(V, level, power, weights))
+
+
+def certify_roa_level(system: SystemSpec, V: Polynomial, level: Fraction, options: RoaOptions = RoaOptions(),
+                      power: int | None = None, reuse=None) -> CertificationResult:
+    """Certify the ``roa`` claim at one rational level."""
+    power = power or roa_power(system, V, options.sos.multiplier_degree)
+    eps = max(round_down_rational(float(level) * options.epsilon_relative), Fraction(1, 10**12))
+    scaling = state_balancing(system, V) if options.balance_states else None
+    return certify_claim(_roa_claim(system, V, level, power, scaling), options.solver, options.sos,
+                         epsilons={"decrease": eps}, state_scaling=scaling, reuse=reuse, seed=options.seed)
+
+
+def _max_level_sdp(system: SystemSpec, V: Polynomial, power: int, options: RoaOptions):
+    """Solve max gamma s.t. m(V - gamma) - sigma*Vdot - ... is SOS (eps = 0)."""
+    kind = get_claim_kind("roa")
+    scaling = state_balancing(system, V) if options.balance_states else None
+    ob1 = kind.obligations(system, _roa_claim(system, V, Fraction(1), power, scaling).data)[1]
+    ob2 = kind.obligations(system, _roa_claim(system, V, Fraction(2), power, scaling).data)[1]
+    direction = ob2.target - ob1.target  # d/dgamma of the target: affine in the level
+    base = replace(ob1, target=ob1.target - direction)
+    shift = equilibrium_shift(_roa_claim(system, V, Fraction(1), power))
+    chain, data = _chain(obligation_data(base, direction, len(system.states)), scaling, shift)
+    return solve_psatz(data, "level", options.solver, options.sos)
+
+
+def largest_roa_level(system: SystemSpec, V: Polynomial, options: RoaOptions = RoaOptions(),
+                      upper_bound: float | None = None) -> RoaResult:
+    """Largest :math:`\\gamma` with :math:`\\{V\\le\\gamma\\}\\setminus\\{x^*\\} \\subset \\{\\dot V<0\\}`, certified.
+
+    Parameters
+    ----------
+    upper_bound : float, optional
+        A known upper bound (e.g. from :mod:`verify.falsify`), used when the level SDP fails.
+    """
+    start = time.perf_counter()
+    power = roa_power(system, V, options.sos.multiplier_degree)
+    statuses: list[str] = []
+    total = Timings()
+    attempts: list[LevelAttempt] = []
+    sdp = _max_level_sdp(system, V, power, options)
+    statuses.append(sdp.backend.raw_status)
+    total = total + Timings(sdp.build_seconds, sdp.backend.solve_seconds, 0.0, 0.0)
+    sdp_level = sdp.objective if sdp.backend.status is SolveStatus.SOLVED else None
+    top = sdp_level if sdp_level is not None and sdp_level > 0 else upper_bound
+    if upper_bound is not None and top is not None:
+        top = min(top, upper_bound)
+    reuse: dict = {}
+    best: CertificationResult | None = None
+    best_level: Fraction | None = None
+    last_reason = ""
+
+    def attempt(level: Fraction) -> CertificationResult:
+        nonlocal total
+        t = time.perf_counter()
+        res = certify_roa_level(system, V, level, options, power, reuse)
+        total = total + replace(res.timings, total=0.0)
+        statuses.extend(res.solver_statuses)
+        attempts.append(LevelAttempt(level, res.verdict, res.reason, time.perf_counter() - t))
+        if res.verdict is Verdict.CERTIFIED and res.certificate is not None and "V_positive" not in reuse:
+            vp = res.certificate.identity("V_positive")
+            if vp is not None:
+                reuse["V_positive"] = vp
+        return res
+
+    if top is None or top <= 0:
+        # no level SDP and no upper bound: grow the level geometrically until certification fails
+        level = Fraction(1, 2**10)
+        while len(attempts) < options.max_attempts and level <= 2**20:
+            res = attempt(level)
+            if res.verdict is not Verdict.CERTIFIED:
+                last_reason = res.reason
+                break
+            best, best_level = res, level
+            level *= 4
+        if best_level is None:
+            total = replace(total, total=time.perf_counter() - start)
+            return RoaResult(Verdict.INCONCLUSIVE, None, None, None, sdp_level, upper_bound, tuple(attempts), total,
+                             options.solver.solver, tuple(statuses),
+                             f"level SDP failed ({sdp.backend.raw_status}); no level certified: {last_reason}", power)
+        top = float(level)
+    failed_above: float = top
+    for backoff in options.backoffs if best_level is None else ():
+        if len(attempts) >= options.max_attempts:
+            break
+        level = round_down_rational(top * (1 - backoff), 7)
+        res = attempt(level)
+        if res.verdict is Verdict.CERTIFIED:
+            best, best_level = res, level
+            break
+        failed_above = float(level)
+        last_reason = res.reason
+        if res.reason.startswith("V_positive"):
+            break  # V itself is not certifiably positive definite: no level will do
+    # bisect between the certified level and the lowest failed one, to the tolerance
+    while best_level is not None and len(attempts) < options.max_attempts:
+        if (failed_above - float(best_level)) <= options.relative_tolerance * top:
+            break
+        mid = round_down_rational((float(best_level) + failed_above) / 2, 7)
+        if mid <= best_level:
+            break
+        res = attempt(mid)
+        if res.verdict is Verdict.CERTIFIED:
+            best, best_level = res, mid
+        else:
+            failed_above = float(mid)
+    total = replace(total, total=time.perf_counter() - start)
+    if best is None:
+        return RoaResult(Verdict.INCONCLUSIVE, None, None, None, sdp_level, upper_bound, tuple(attempts), total,
+                         options.solver.solver, tuple(statuses), f"no level certified; last: {last_reason}", power)
+    return RoaResult(Verdict.CERTIFIED, best_level, best.certificate, best.check, sdp_level, upper_bound,
+                     tuple(attempts), total, options.solver.solver, tuple(statuses), "", power)
+
+
+@dataclass(frozen=True)
+class AttractingResult:
+    verdict: Verdict
+    level: Fraction | None
+    outer_level: Fraction
+    certificate: Certificate | None
+    attempts: tuple[LevelAttempt, ...]
+    timings: Timings
+    reason: str = ""
+
+
+def smallest_attracting_level(system: SystemSpec, V: Polynomial, outer_level: Fraction,
+                              options: RoaOptions = RoaOptions(), lower: float = 0.0) -> AttractingResult:
+    """Smallest :math:`\\gamma` such that :math:`\\dot V \\le -\\varepsilon` on :math:`\\gamma \\le V \\le R`
+    for all parameters in the box (ultimate bound), by bisection; each level is checked exactly."""
+    start = time.perf_counter()
+    attempts: list[LevelAttempt] = []
+    total = Timings()
+    best: CertificationResult | None = None
+    best_level: Fraction | None = None
+    hi, lo = float(outer_level), lower
+    reuse: dict = {}
+
+    def attempt(level: Fraction) -> CertificationResult:
+        nonlocal total
+        t = time.perf_counter()
+        claim = Claim("attracting", system, AttractingClaimData(V, level, outer_level))
+        res = certify_claim(claim, options.solver, options.sos, reuse=reuse, seed=options.seed)
+        total = total + replace(res.timings, total=0.0)
+        attempts.append(LevelAttempt(level, res.verdict, res.reason, time.perf_counter() - t))
+        if res.verdict is Verdict.CERTIFIED and res.certificate is not None:
+            reuse.setdefault("V_positive", res.certificate.identity("V_positive"))
+        return res
+
+    # first: is anything below the outer level attracting?
+    candidate = round_down_rational(hi * (1 - 1e-3), 7)
+    res = attempt(candidate)
+    if res.verdict is not Verdict.CERTIFIED:
+        return AttractingResult(Verdict.INCONCLUSIVE, None, outer_level, None, tuple(attempts),
+                                replace(total, total=time.perf_counter() - start), res.reason)
+    best, best_level, hi = res, candidate, float(candidate)
+    while len(attempts) < options.max_attempts and hi - lo > options.relative_tolerance * hi:
+        mid = round_down_rational((lo + hi) / 2, 7)
+        if mid <= 0:
+            break
+        res = attempt(mid)
+        if res.verdict is Verdict.CERTIFIED:
+            best, best_level, hi = res, mid, float(mid)
+        else:
+            lo = float(mid)
+    return AttractingResult(Verdict.CERTIFIED, best_level, outer_level, best.certificate, tuple(attempts),
+                            replace(total, total=time.perf_counter() - start))
+
+
+def _affine_sos_constraint(terms: list[tuple[Polynomial, object]], hypotheses, equalities, bases) -> list:
+    r"""cvxpy constraints for :math:`\sum_j a_j T_j = z^TQz + \sum_i \sigma_i g_i + \sum_k \lambda_k h_k`.
+
+    ``terms`` pairs a polynomial with a scalar cvxpy expression or float coefficient.
+    """
+    import cvxpy as cp
+
+    lhs: dict = {}
+    for poly, coeff in terms:
+        for m, c in poly.items():
+            lhs.setdefault(m, []).append(float(c) * coeff)
+    rhs: dict = {}
+    cons = []
+
+    def add_gram(basis, g: Polynomial | None):
+        n = len(basis)
+        if n == 0:
+            return
+        q = cp.Variable((n, n), PSD=True)
+        g_items = [((0,) * len(basis[0]), Fraction(1))] if g is None else list(g.items())
+        for i in range(n):
+            for j in range(n):
+                for beta, c in g_items:
+                    m = tuple(a + b + e for a, b, e in zip(basis[i], basis[j], beta, strict=True))
+                    rhs.setdefault(m, []).append(float(c) * q[i, j])
+
+    add_gram(bases.sigma0, None)
+    hyps, eqs = dict(hypotheses), dict(equalities)
+    for name, basis in bases.multipliers:
+        add_gram(basis, hyps[name])
+    for name, basis in bases.free:
+        lam = cp.Variable(len(basis))
+        for k, mono in enumerate(basis):
+            for beta, c in eqs[name].items():
+                m = tuple(a + b for a, b in zip(mono, beta, strict=True))
+                rhs.setdefault(m, []).append(float(c) * lam[k])
+    for m in set(lhs) | set(rhs):
+        cons.append(cp.sum(cp.hstack(lhs[m])) if m in lhs else 0.0)
+        cons[-1] = cons[-1] == (cp.sum(cp.hstack(rhs[m])) if m in rhs else 0.0)
+    return cons
+
+
+@dataclass(frozen=True)
+class AlternationResult:
+    """Best exactly-certified result of :func:`alternate_lyapunov` and the history of sizes."""
+
+    result: RoaResult
+    V: Polynomial
+    history: tuple[tuple[float, float], ...]  # (certified level, sampled volume fraction) per accepted V
+
+
+def _sample_points(system: SystemSpec, count: int, radius: float, seed: int):
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    eq = dict(zip(system.states, system.equilibrium, strict=True))
+    cols: dict[str, object] = {}
+    for a in system.angles:
+        th = rng.uniform(-np.pi, np.pi, count)
+        cols[a.sin_name], cols[a.cos_name] = np.sin(th), np.cos(th)
+    for x in system.states:
+        if x not in cols:
+            cols[x] = float(eq[x]) + rng.uniform(-radius, radius, count)
+    for p, (lo, hi) in zip(system.parameters, system.parameter_box, strict=True):
+        cols[p] = np.full(count, float(lo + hi) / 2)
+    return [cols[v] for v in system.variables]
+
+
+def _volume_fraction(V: Polynomial, level: float, points) -> float:
+    import numpy as np
+
+    return float(np.mean(np.asarray(V.evaluate_generic(points, float)) <= level))
+
+
+def alternate_lyapunov(system: SystemSpec, V0: Polynomial, options: RoaOptions = RoaOptions(),
+                       iterations: int = 4, radius: float = 2.0, samples: int = 20000) -> AlternationResult:
+    r"""V-s alternation ("searched V"), every accepted step certified exactly.
+
+    1. fixed V: :func:`largest_roa_level` gives the level :math:`\gamma` and the multiplier
+       :math:`\sigma` of :math:`\dot V \ge 0` (from the certificate);
+    2. fixed :math:`\sigma, \gamma`: search V with the same monomial support (and :math:`V(x^*) = 0`)
+       keeping :math:`m^k(V-\gamma) - \sigma \dot V` and :math:`V - \epsilon m` SOS while minimising
+       the mean of V over sample points around :math:`x^*` (which enlarges :math:`\{V \le \gamma\}`);
+    3. round V to rationals and go to 1; keep the V whose certified sublevel set covers the most sample
+       points. The search steps are numeric only; what is returned is certified by the checker.
+    """
+    import cvxpy as cp
+
+    from proofs.claims import box_hypotheses, equality_constraints, state_distance
+    from verify.solvers import solve
+    from verify.sos.program import choose_bases
+    from verify.sos.reductions import PsatzData
+
+    points = _sample_points(system, samples, radius, options.seed or 0)
+    best = largest_roa_level(system, V0, options)
+    if best.verdict is not Verdict.CERTIFIED:
+        return AlternationResult(best, V0, ())
+    best_v = V0
+    best_size = _volume_fraction(V0, float(best.level), points)
+    history = [(float(best.level), best_size)]
+    current, current_res = V0, best
+    eq_point = dict(zip(system.states, system.equilibrium, strict=True)) | {p: Fraction(0) for p in system.parameters}
+    for _ in range(iterations):
+        ident = current_res.certificate.identity("decrease")
+        sigma = next((t for t in ident.sos if t.multiplies == "Vdot_nonneg"), None)
+        if sigma is None:
+            break
+        from proofs.exact_psd import gram_polynomial
+
+        s_poly = gram_polynomial(system.variables, sigma.basis, sigma.gram)
+        level = current_res.level
+        mk = state_distance(system, current_res.certificate.claim.data.weights) ** current_res.power
+        monos = [m for m, _ in current.items()]
+        c = cp.Variable(len(monos))
+        basis_polys = [Polynomial.monomial(system.variables, m) for m in monos]
+        eps = 1e-6 * float(level)
+        # decrease: sum_j c_j (m^k x^j - s * Lie(x^j)) - (level + eps) m^k = SOS + box + equalities
+        dec_terms = [(mk * b - s_poly * b.lie_derivative(system.dynamics, system.states), c[j])
+                     for j, b in enumerate(basis_polys)]
+        dec_terms.append((mk, -(float(level) + eps)))
+        others = box_hypotheses(system)
+        eqs = equality_constraints(system)
+        probe_target = sum((t for t, _ in dec_terms[:-1]), mk)
+        dec_bases = choose_bases(PsatzData("alt", system.variables, probe_target, mk, others, eqs,
+                                           n_states=len(system.states)), options.sos)
+        cons = _affine_sos_constraint(dec_terms, others, eqs, dec_bases)
+        m1 = state_distance(system)
+        pos_terms = [(b, c[j]) for j, b in enumerate(basis_polys)] + [(m1, -1e-3)]
+        pos_bases = choose_bases(PsatzData("altpos", system.variables, sum(basis_polys[1:], basis_polys[0]) + m1,
+                                           m1, (), eqs, n_states=len(system.states)), options.sos)
+        cons += _affine_sos_constraint(pos_terms, (), eqs, pos_bases)
+        cons.append(sum(float(b.evaluate(eq_point)) * c[j] for j, b in enumerate(basis_polys)) == 0)
+        weights = [float(np.mean(b.evaluate_generic(points, float))) for b in basis_polys]
+        problem = cp.Problem(cp.Minimize(sum(w * c[j] for j, w in enumerate(weights))), cons)
+        if solve(problem, options.solver).status is not SolveStatus.SOLVED:
+            break
+        terms = {m: Fraction(float(v)).limit_denominator(10**6) for m, v in zip(monos, c.value, strict=True)}
+        candidate = Polynomial(system.variables, terms)
+        candidate = candidate - candidate.evaluate(eq_point)  # V(x*) = 0 exactly
+        res = largest_roa_level(system, candidate, options)
+        if res.verdict is not Verdict.CERTIFIED:
+            break
+        size = _volume_fraction(candidate, float(res.level), points)
+        history.append((float(res.level), size))
+        current, current_res = candidate, res
+        if size >= best_size:
+            best, best_v, best_size = res, candidate, size
+        else:
+            break  # the sampled region shrank: stop (the best certified V so far is kept)
+    return AlternationResult(best, best_v, tuple(history))

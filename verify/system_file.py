@@ -1,0 +1,253 @@
+"""SYSTEM.yaml loader for ``verify roa``.
+
+Format::
+
+    name: vanderpol                  # optional
+    state: [x1, x2]
+    dynamics: ["-x2", "x1 + (x1^2 - 1)*x2"]
+    lyapunov: "1.5*x1^2 - x1*x2 + x2^2"   # optional; default: quadratic from the linearisation
+    parameters: {b: [0.5, 1.5]}           # optional boxes
+    angles: [theta]                       # optional: recast sin/cos of these states exactly
+    equilibrium: [0, 0]                   # optional, default the origin (angles must be 0 there)
+    level: 2.3                            # optional: certify (or refute) this level instead of searching
+    degrees: {multiplier: 2}              # optional: degree of the SOS multiplier of dV/dt (default 2)
+
+Strings are parsed by :func:`hybrid.expr.parse_expression`; numbers become exact rationals. Errors are
+:class:`SystemFileError` (a ValueError) naming the file, the key path and the reason.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Any
+
+import sympy as sp
+import yaml
+from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
+
+from hybrid.expr import ExpressionError, parse_expression
+from proofs.certificate import AngleRecast, OriginalSystem, SystemSpec
+from proofs.exact_psd import ldl_psd
+from proofs.exceptions import PolynomialError
+from proofs.polynomial import Polynomial
+from proofs.recast import recast_dynamics, trig_to_polynomial
+
+__all__ = ["SystemFileError", "LoadedSystem", "load_system_file", "load_system_text", "lifted_quadratic"]
+
+
+class SystemFileError(ValueError):
+    """A SYSTEM.yaml is unreadable or invalid; the message is ``FILE: key.path: reason``."""
+
+
+Number = int | float | str
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+    name: str | None = None
+    state: list[str]
+    dynamics: list[Number]
+    lyapunov: Number | None = None
+    parameters: dict[str, tuple[Number, Number]] = {}
+    angles: list[str] = []
+    equilibrium: list[Number] | None = None
+    level: Number | None = None
+    degrees: dict[str, int] = {}
+
+    @field_validator("state")
+    @classmethod
+    def _names(cls, v: list[str]) -> list[str]:
+        if not v:
+            raise ValueError("at least one state is needed")
+        for n in v:
+            if not n.isidentifier():
+                raise ValueError(f"{n!r} is not a valid name")
+        if len(set(v)) != len(v):
+            raise ValueError("repeated state name")
+        return v
+
+    @field_validator("degrees")
+    @classmethod
+    def _degrees(cls, v: dict[str, int]) -> dict[str, int]:
+        unknown = set(v) - {"multiplier"}
+        if unknown:
+            raise ValueError(f"unknown degree key {sorted(unknown)[0]!r} (known: multiplier)")
+        if any(d < 0 or d > 8 or d % 2 for d in v.values()):
+            raise ValueError("degrees must be even integers in 0..8")
+        return v
+
+
+@dataclass(frozen=True)
+class LoadedSystem:
+    """A parsed system: the recast polynomial :class:`SystemSpec`, ``V`` and options."""
+
+    path: str
+    name: str
+    system: SystemSpec
+    V: Polynomial
+    V_source: str
+    level: Fraction | None
+    multiplier_degree: int
+
+
+def _rational(value: Any, where: str) -> Fraction:
+    try:
+        if isinstance(value, bool):
+            raise ValueError
+        if isinstance(value, float):
+            return Fraction(repr(value))  # '0.1' -> 1/10, the number the user wrote
+        return Fraction(str(value).strip())
+    except (ValueError, ZeroDivisionError):
+        raise ValueError(f"{where}: {value!r} is not a number") from None
+
+
+def lifted_quadratic(p: list[list[Fraction]], original_states: list[str], system: SystemSpec,
+                     angles: dict[str, AngleRecast], equilibrium: dict[str, Fraction]) -> Polynomial:
+    """:math:`\\xi^T P \\xi` with :math:`\\xi_\\theta \\to \\sin\\theta`, :math:`\\xi_\\theta^2 \\to 2(1-\\cos\\theta)`.
+
+    Both agree with :math:`\\theta^2`, :math:`\\theta \\xi_j` to second order at the equilibrium.
+    """
+    v = system.variables
+    total = Polynomial.zero(v)
+    for i, xi in enumerate(original_states):
+        for j, xj in enumerate(original_states):
+            if not p[i][j]:
+                continue
+            if i == j and xi in angles:
+                term = (1 - Polynomial.variable(v, angles[xi].cos_name)).scale(2)
+            else:
+                def coord(name: str) -> Polynomial:
+                    if name in angles:
+                        return Polynomial.variable(v, angles[name].sin_name)
+                    return Polynomial.variable(v, name) - equilibrium[name]
+
+                term = coord(xi) * coord(xj)
+            total = total + term.scale(p[i][j])
+    return total
+
+
+def _build(model: _Model, where: str) -> LoadedSystem:
+    from verify.lmi import lyapunov_equation_exact
+
+    states = model.state
+    if len(model.dynamics) != len(states):
+        raise ValueError(f"dynamics: expected {len(states)} expressions (one per state), got {len(model.dynamics)}")
+    params = list(model.parameters)
+    for p in params:
+        if not p.isidentifier() or p in states:
+            raise ValueError(f"parameters.{p}: invalid or clashes with a state")
+    box = []
+    for p in params:
+        lo = _rational(model.parameters[p][0], f"parameters.{p}[0]")
+        hi = _rational(model.parameters[p][1], f"parameters.{p}[1]")
+        if lo > hi:
+            raise ValueError(f"parameters.{p}: empty interval [{lo}, {hi}]")
+        box.append((lo, hi))
+    for a in model.angles:
+        if a not in states:
+            raise ValueError(f"angles: {a!r} is not a state")
+    angles = {a: AngleRecast(a, f"sin_{a}", f"cos_{a}") for a in model.angles}
+    clash = [n for rec in angles.values() for n in (rec.sin_name, rec.cos_name) if n in states or n in params]
+    if clash:
+        raise ValueError(f"angles: recast name {clash[0]!r} clashes with a state or parameter")
+    symbols = {n: sp.Symbol(n, real=True) for n in states + params}
+    exprs = []
+    for k, text in enumerate(model.dynamics):
+        try:
+            exprs.append(parse_expression(text, symbols))
+        except ExpressionError as exc:
+            raise ValueError(f"dynamics[{k}]: {exc}") from None
+    try:
+        rec_states, dyn = recast_dynamics(states, exprs, list(angles.values()), params, symbols)
+    except PolynomialError as exc:
+        raise ValueError(f"dynamics: {exc}") from None
+    eq_orig = [Fraction(0)] * len(states)
+    if model.equilibrium is not None:
+        if len(model.equilibrium) != len(states):
+            raise ValueError(f"equilibrium: expected {len(states)} numbers")
+        eq_orig = [_rational(v, f"equilibrium[{k}]") for k, v in enumerate(model.equilibrium)]
+    eq_map = dict(zip(states, eq_orig, strict=True))
+    for a in angles:
+        if eq_map[a] != 0:
+            raise ValueError(f"equilibrium: angle {a} must be 0 at the equilibrium")
+    rec_eq = []
+    for x in rec_states:
+        if any(x == r.sin_name for r in angles.values()):
+            rec_eq.append(Fraction(0))
+        elif any(x == r.cos_name for r in angles.values()):
+            rec_eq.append(Fraction(1))
+        else:
+            rec_eq.append(eq_map[x])
+    original = OriginalSystem(tuple(states), tuple(str(t) for t in model.dynamics)) if angles else None
+    system = SystemSpec(tuple(rec_states), tuple(params), dyn, tuple(rec_eq), tuple(box),
+                        tuple(angles.values()), (), original)
+    nominal = {p: (lo + hi) / 2 for p, (lo, hi) in zip(params, box, strict=True)}
+    point = dict(zip(system.states, system.equilibrium, strict=True)) | nominal
+    for k, f in enumerate(dyn):
+        if f.evaluate(point) != 0:
+            raise ValueError(f"equilibrium: not an equilibrium (component {k} of the dynamics is non-zero there)")
+    if model.lyapunov is not None:
+        try:
+            vexpr = parse_expression(model.lyapunov, symbols)
+            V = trig_to_polynomial(vexpr, list(angles.values()), symbols, system.variables)
+        except (ExpressionError, PolynomialError) as exc:
+            raise ValueError(f"lyapunov: {exc}") from None
+        if any(V.depends_on(p) for p in params):
+            raise ValueError("lyapunov: must not depend on parameters")
+        source = "file"
+    else:
+        # Jacobian of the original dynamics at the equilibrium (nominal parameters), exactly
+        subs = {symbols[x]: sp.Rational(str(eq_map[x])) for x in states}
+        subs |= {symbols[p]: sp.Rational(str(v)) for p, v in nominal.items()}
+        a = []
+        for f in exprs:
+            row = []
+            for x in states:
+                d = sp.nsimplify(sp.diff(f, symbols[x]).subs(subs))
+                if not d.is_Rational:
+                    raise ValueError(f"lyapunov: linearisation entry {d} is not rational; give 'lyapunov' explicitly")
+                row.append(Fraction(int(d.p), int(d.q)))
+            a.append(row)
+        try:
+            P = lyapunov_equation_exact(a)
+        except ValueError as exc:
+            raise ValueError(f"lyapunov: {exc}") from None
+        if not ldl_psd(P).positive_definite:
+            raise ValueError("lyapunov: the linearisation is not Hurwitz (A^T P + P A = -I has no P > 0)")
+        V = lifted_quadratic(P, states, system, angles, eq_map)
+        source = "lyapunov-equation"
+    level = None if model.level is None else _rational(model.level, "level")
+    if level is not None and level <= 0:
+        raise ValueError("level: must be positive")
+    return LoadedSystem(where, model.name or Path(where).stem, system, V, source, level,
+                        model.degrees.get("multiplier", 2))
+
+
+def load_system_text(text: str, where: str = "<string>") -> LoadedSystem:
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise SystemFileError(f"{where}: not valid YAML: {str(exc).splitlines()[0]}") from None
+    if not isinstance(data, dict):
+        raise SystemFileError(f"{where}: expected a mapping at the top level")
+    try:
+        model = _Model.model_validate(data)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        path = ".".join(str(p) for p in err["loc"]) or "(top)"
+        raise SystemFileError(f"{where}: {path}: {err['msg']}") from None
+    try:
+        return _build(model, where)
+    except ValueError as exc:
+        raise SystemFileError(f"{where}: {exc}") from None
+
+
+def load_system_file(path: str | Path) -> LoadedSystem:
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise SystemFileError(f"{path}: cannot read: {exc.strerror if isinstance(exc, OSError) else exc}") from None
+    return load_system_text(text, str(path))
