@@ -207,6 +207,48 @@ class _HalfAngleForm:
                         total[k] += w * c
         return total
 
+    def all_vertices(self, box):
+        """``(vertex, integer coefficients)`` for every vertex of ``box``, each a positive multiple of ``at``.
+
+        Multilinear forms are evaluated parameter by parameter (a butterfly over the box's corners) in
+        integers: a parameter value ``p/q`` multiplies the degree-1 part by ``p`` and the degree-0 part
+        by ``q``, which scales the whole polynomial by ``q > 0`` and so keeps every sign.
+        """
+        import math as _math
+
+        width = 2 * self.n + 1
+        den = 1
+        for coeffs in self.parts.values():
+            for c in coeffs:
+                den = den * c.denominator // _math.gcd(den, c.denominator)
+        start = {pm: [int(c * den) for c in coeffs] for pm, coeffs in self.parts.items()}
+        m = len(box)
+        if any(e > 1 for pm in start for e in pm):
+            raise ClaimError("not multilinear in the parameters")
+
+        def rec(k, parts, chosen):
+            if k == m:
+                yield tuple(chosen), parts.get((), [0] * width)
+                return
+            lo, hi = box[k]
+            zero, one = {}, {}
+            for pm, coeffs in parts.items():
+                (one if pm[0] else zero)[pm[1:]] = coeffs
+            for x in ((lo,) if lo == hi else (lo, hi)):
+                num, q = x.numerator, x.denominator
+                merged = {}
+                for key in set(zero) | set(one):
+                    a, b = zero.get(key), one.get(key)
+                    if a is None:
+                        merged[key] = [num * y for y in b]
+                    elif b is None:
+                        merged[key] = [q * y for y in a]
+                    else:
+                        merged[key] = [q * y + num * z for y, z in zip(a, b, strict=True)]
+                yield from rec(k + 1, merged, chosen + [x])
+
+        yield from rec(0, start, [])
+
 
 def _positive_on_band(coeffs: list[Fraction], lo2: Fraction, hi2: Fraction) -> str | None:
     """None when the polynomial (ascending rational coefficients) is > 0 wherever lo2 <= t^2 <= hi2."""
@@ -215,6 +257,7 @@ def _positive_on_band(coeffs: list[Fraction], lo2: Fraction, hi2: Fraction) -> s
     from sympy.polys.domains import QQ, ZZ
     from sympy.polys.rootisolation import dup_count_real_roots
 
+    coeffs = [Fraction(c) for c in coeffs]
     while coeffs and coeffs[-1] == 0:
         coeffs = coeffs[:-1]
     if not coeffs:
@@ -306,8 +349,8 @@ class AngleBandClaim(ClaimKind):
                 return failures + [f"dV/dt is not multilinear in the parameters: degree {vdot.degree_in(p)} in {p}"]
         lo2, hi2 = _t2(data.level), _t2(data.outer_level)
         form = _HalfAngleForm(-vdot, a.sin_name, a.cos_name, system.parameters)
-        for k, vertex in enumerate(vertices(system.parameter_box)):
-            why = _positive_on_band(form.at(vertex), lo2, hi2)
+        for k, (vertex, coeffs) in enumerate(form.all_vertices(system.parameter_box)):
+            why = _positive_on_band(coeffs, lo2, hi2)
             if why:
                 where = ", ".join(f"{p}={format_rational(x)}" for p, x in zip(system.parameters, vertex, strict=True))
                 return failures + [f"band_decrease@{k} ({where}): dV/dt < 0 fails on the band: {why}"]
@@ -353,8 +396,8 @@ class AngleBoundClaim(ClaimKind):
             if data.p.degree_in(p) > 1:
                 return [f"p is not multilinear in the parameters: degree {data.p.degree_in(p)} in {p}"]
         form = _HalfAngleForm(data.upper - data.p, a.sin_name, a.cos_name, system.parameters)
-        for k, vertex in enumerate(vertices(system.parameter_box)):
-            why = _positive_on_band(form.at(vertex), Fraction(0), _t2(data.level))
+        for k, (_, coeffs) in enumerate(form.all_vertices(system.parameter_box)):
+            why = _positive_on_band(coeffs, Fraction(0), _t2(data.level))
             if why:
                 return [f"bound@{k}: p <= upper fails: {why}"]
         return []

@@ -129,6 +129,8 @@ def test_cascade_and_prepares(three, results):
     p = decide_prepares(three, "R3", "SB13", "S13S23", results)
     assert p.verdict is Verdict.CERTIFIED, p.reason
     assert check_certificate(p.certificate).valid
+    p23 = decide_prepares(three, "R3", "SB23", "S13S23", results)
+    assert p23.verdict is Verdict.CERTIFIED, p23.reason
     # tampering with the cover or a bound breaks the certificate
     data = p.certificate.claim.data
     c0 = data.constraints[0]
@@ -146,6 +148,16 @@ def test_reverse_relation_is_refuted_with_a_witness(three, results):
     assert p.verdict is Verdict.REFUTED and p.witness["point"]
     # at S13S23's goal l23 ~ 1 < r1, so the rule selecting SB13 (l23 >= r1) is violated
     assert "guard" in p.witness["violated"]
+
+
+def test_paper_bearing_150_is_refuted_for_d_positive():
+    """With eq. (19) as printed (150 deg), SB13C's goal misses S13S23C's domain: l23 = 0.915 there."""
+    data = yaml.safe_load(THREE.read_text())
+    data["controllers"]["SB13"]["psi_d"] = 150.0
+    f = load_config_text(yaml.safe_dump(data), "paper19.yaml")
+    res = certify_controllers(f, FAST)
+    p = decide_prepares(f, "R3", "SB13", "S13S23", res)
+    assert p.verdict is Verdict.REFUTED and "separation_1" in p.witness["violated"]
 
 
 def test_desired_separation_beyond_r1_is_refuted(tmp_path):

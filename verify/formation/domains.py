@@ -34,7 +34,7 @@ from proofs.verdict import Verdict
 from verify.sos.certify import certify_claim
 
 from .exact import to_fraction
-from .internal import Envelope, InternalModel, OutputBox, sbc_internal_model
+from .internal import Envelope, InternalModel, OutputBox, sbc_internal_model, sbc_joint_model
 
 __all__ = ["DomainOptions", "Region", "BandScan", "ControllerResult", "scan_band", "certify_sbc",
            "certify_controllers", "reference_envelope"]
@@ -129,15 +129,22 @@ def scan_band(model: InternalModel, grid: int) -> BandScan:
     """Scan dV/dt = sin(e) e' at every vertex of the parameter box (exact worst case for multilinear e')."""
     f = model.e_dot_numeric()
     es = np.linspace(math.pi / grid, math.pi * (1 - 1 / grid), grid)
+    verts = np.array([[float(x) for x in v] for v in vertices(model.box)])
     worst = np.full(es.shape, -np.inf)
     arg = np.zeros(es.shape, dtype=int)
-    for k, vert in enumerate(vertices(model.box)):
-        p = [float(x) for x in vert]
+    block = max(1, 2_000_000 // grid)  # vertices per vectorised block (memory bound)
+    for start in range(0, len(verts), block):
+        part = verts[start:start + block]
+        cols = [part[:, k][None, :] for k in range(part.shape[1])]
         with np.errstate(all="ignore"):
-            vals = np.maximum(np.sin(es) * f(es, *p), np.sin(-es) * f(-es, *p))
-        better = vals > worst
-        worst = np.where(better, vals, worst)
-        arg = np.where(better, k, arg)
+            pos = np.sin(es)[:, None] * f(es[:, None], *cols)
+            neg = np.sin(-es)[:, None] * f(-es[:, None], *cols)
+        vals = np.broadcast_to(np.maximum(pos, neg), (len(es), len(part)))
+        best = vals.argmax(axis=1)
+        top = vals[np.arange(len(es)), best]
+        better = top > worst
+        worst = np.where(better, top, worst)
+        arg = np.where(better, best + start, arg)
     good = worst < 0
     if not good.any():
         return BandScan(math.pi, 0.0, (float(es[-1]), int(arg[-1])), None)
@@ -252,7 +259,7 @@ def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required:
         scale = hi if step == 0 else 0.5 * (lo + hi)
         box = OutputBox(_short(e_l_max * scale, up=False), _short(e_psi_max * scale, up=False))
         model = make_model(box)
-        scan = scan_band(model, grid)
+        scan = scan_band(model, min(grid, 1000))  # coarse: the exact check decides afterwards
         inside = e_required * (1 - 1.5 * DOMAIN_BAND) > scan.inner and scan.outer > e_required * (1 + DOMAIN_BAND)
         if scan.ok and inside:
             best = (scale, box, model, scan)
@@ -265,14 +272,27 @@ def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required:
 
 
 def certify_sbc(formation: Formation, ctrl: SBC, leader_env: Envelope, options: DomainOptions = DomainOptions(),
-                law_w=None, law_v=None) -> ControllerResult:
-    """Domain, goal and goal envelope of one separation-bearing controller."""
+                law_w=None, law_v=None, joint: tuple | None = None, need_envelope: bool = True) -> ControllerResult:
+    """Domain, goal and goal envelope of one separation-bearing controller.
+
+    ``joint = (leader_ctrl, leader_result, grand_env)``: the leader runs an SBC and sits in its goal;
+    its inputs enter through its own law (:func:`sbc_joint_model`) instead of the envelope ``leader_env``.
+    """
     start = time.perf_counter()
     d = formation.robot(ctrl.robot).d
+    if joint is not None:
+        leader_ctrl, leader_res, grand_env = joint
+        d_l = formation.robot(leader_ctrl.robot).d
+        lbox = OutputBox(to_fraction(leader_res.goal.e_l), _short(leader_res.goal.e_psi, up=True))
+
+        def sbc_model(c, _d, _env, box, lw=None, lv=None):
+            return sbc_joint_model(c, _d, leader_ctrl, d_l, grand_env, lbox, leader_res.goal.e_theta_bound, box, lw, lv)
+    else:
+        sbc_model = sbc_internal_model
     c1 = options.orientation if options.orientation is not None else formation.assumptions.c1
     e_required = c1 * math.pi
     goal_box = OutputBox(to_fraction(options.goal_e_l), _short(options.goal_e_psi, up=True))
-    m_goal = sbc_internal_model(ctrl, d, leader_env, goal_box, law_w, law_v)
+    m_goal = sbc_model(ctrl, d, leader_env, goal_box, law_w, law_v)
     scan_goal = scan_band(m_goal, options.grid)
     scans = {"goal": scan_goal}
 
@@ -294,7 +314,7 @@ def certify_sbc(formation: Formation, ctrl: SBC, leader_env: Envelope, options: 
                                        f"{math.degrees(scan_goal.outer):.2f} deg < c1*pi = "
                                        f"{math.degrees(e_required):.2f} deg", None, goal, None, certs)
     margin = validity_margin(formation, ctrl.l_d, d)
-    found = largest_domain_box(lambda box: sbc_internal_model(ctrl, d, leader_env, box, law_w, law_v),
+    found = largest_domain_box(lambda box: sbc_model(ctrl, d, leader_env, box, law_w, law_v),
                                options.max_e_l_fraction * margin, options.max_e_psi, e_required,
                                options.box_steps, options.grid)
     if found is None:
@@ -308,10 +328,25 @@ def certify_sbc(formation: Formation, ctrl: SBC, leader_env: Envelope, options: 
                       None, goal, None, certs)
     certs.insert(0, ("domain", dom_res.certificate))
     domain = Region(float(dom_box.e_l), float(dom_box.e_psi), float(rho_D))
+    if not need_envelope:
+        return result(Verdict.CERTIFIED, "", domain, goal, None, certs)
     env, env_certs, why = _certify_envelope(m_goal, rho_G, options.back_off)
     certs += env_certs
     reason = "" if env is not None else f"goal envelope not certified: {why}"
     return result(Verdict.CERTIFIED, reason, domain, goal, env, certs)
+
+
+def _joint_leader(formation: Formation, ctrl: SBC, results: dict, envelopes: dict):
+    """(leader's SBC, its result, its leader's envelope) when the leader's only controller is a certified SBC."""
+    if ctrl.leader == formation.reference.robot:
+        return None
+    palette = formation.palette(ctrl.leader)
+    if len(palette) != 1 or not isinstance(palette[0], SBC):
+        return None
+    res = results.get(palette[0].name)
+    if res is None or res.goal is None or palette[0].leader not in envelopes:
+        return None
+    return palette[0], res, envelopes[palette[0].leader]
 
 
 def _union(envs: list[Envelope]) -> Envelope:
@@ -326,6 +361,7 @@ def certify_controllers(formation: Formation, options: DomainOptions = DomainOpt
     edges = [(ld, c.robot) for c in formation.controllers for ld in c.leaders]
     order = _toposort([r.name for r in formation.robots], edges)
     envelopes: dict[str, Envelope] = {formation.reference.robot: reference_envelope(formation)}
+    leaders = {ld for c in formation.controllers for ld in c.leaders}
     results: dict[str, ControllerResult] = {}
     for robot in order:
         if robot == formation.reference.robot:
@@ -336,7 +372,9 @@ def certify_controllers(formation: Formation, options: DomainOptions = DomainOpt
                 progress(f"certifying {ctrl.name} ({ctrl.kind}) of {robot}")
             missing = [ld for ld in ctrl.leaders if ld not in envelopes]
             if isinstance(ctrl, SBC) and not missing:
-                res = certify_sbc(formation, ctrl, envelopes[ctrl.leader], options)
+                res = certify_sbc(formation, ctrl, envelopes[ctrl.leader], options,
+                                  joint=_joint_leader(formation, ctrl, results, envelopes),
+                                  need_envelope=robot in leaders)
             elif isinstance(ctrl, SSC) and not missing:
                 from .ssc import certify_ssc
 

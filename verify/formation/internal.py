@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from fractions import Fraction
-from functools import cache
+from functools import cache, lru_cache
 
 import sympy as sp
 
@@ -82,8 +82,7 @@ class InternalModel:
 
     def e_dot_numeric(self):
         """``f(e, *params) -> e'`` (numpy), for falsification and plots."""
-        syms = [E] + [sp.Symbol(p, real=True) for p in self.parameters]
-        return sp.lambdify(syms, self.e_dot, "numpy")
+        return _lambdified(self.e_dot, self.parameters)
 
 
 def _q(x: Fraction) -> sp.Rational:
@@ -116,16 +115,27 @@ def _recast(expr: sp.Expr, params: tuple[str, ...]) -> Polynomial:
     return Polynomial.from_sympy(poly, STATES + params)
 
 
-def _polynomial_system(e_dot: sp.Expr, params: tuple[str, ...], box) -> SystemSpec:
-    """Recast ``e' = e_dot`` exactly into ``(s_e, c_e)`` and wrap it as a SystemSpec."""
+@lru_cache(maxsize=256)
+def _recast_dynamics(e_dot: sp.Expr, params: tuple[str, ...]):
     variables = STATES + params
     g = _recast(e_dot, params)
     s, c = Polynomial.variable(variables, "s_e"), Polynomial.variable(variables, "c_e")
-    original = OriginalSystem(("e",), (sp.sstr(e_dot),))
+    return (c * g, -(s * g)), OriginalSystem(("e",), (sp.sstr(e_dot),))
+
+
+def _polynomial_system(e_dot: sp.Expr, params: tuple[str, ...], box) -> SystemSpec:
+    """Recast ``e' = e_dot`` exactly into ``(s_e, c_e)`` and wrap it as a SystemSpec (box-independent part cached)."""
+    dynamics, original = _recast_dynamics(e_dot, params)
     return SystemSpec(
-        states=STATES, parameters=params, dynamics=(c * g, -(s * g)), equilibrium=(Fraction(0), Fraction(1)),
+        states=STATES, parameters=params, dynamics=dynamics, equilibrium=(Fraction(0), Fraction(1)),
         parameter_box=tuple(box), angles=(AngleRecast("e", "s_e", "c_e"),), original=original,
     )
+
+
+@lru_cache(maxsize=256)
+def _lambdified(e_dot: sp.Expr, params: tuple[str, ...]):
+    syms = [E] + [sp.Symbol(p, real=True) for p in params]
+    return sp.lambdify(syms, e_dot, "numpy", cse=True)
 
 
 @cache
@@ -156,6 +166,19 @@ def sbc_internal_model(ctrl: SBC, d: float, env: Envelope, box: OutputBox,
     ``law_w`` is the follower's angular velocity in the symbols of :func:`hybrid.kinematics.sbc_linearization`
     (``s_ij, b_ij, l_ij, psi_ij, theta_i, theta_j, v_i, omega_i, d``); default: the derived law.
     """
+    e_dot, v_follower, w_follower = _sbc_symbolic(to_fraction(ctrl.k1), to_fraction(ctrl.l_d), to_fraction(d),
+                                                  law_w, law_v)
+    (clo, chi), (slo, shi) = arc_box(ctrl.psi_d, float(box.e_psi))
+    k2 = to_fraction(ctrl.k2)
+    pbox = ((env.v_lo, env.v_hi), (-env.w, env.w), (-box.e_l, box.e_l), (-k2 * box.e_psi, k2 * box.e_psi),
+            (clo, chi), (slo, shi))
+    return InternalModel(ctrl.name, _polynomial_system(e_dot, SBC_PARAMETERS, pbox), e_dot, SBC_PARAMETERS, pbox,
+                         (v_follower, w_follower))
+
+
+@lru_cache(maxsize=128)
+def _sbc_symbolic(k1: Fraction, l_d: Fraction, d: Fraction, law_w, law_v):
+    """The box-independent part of :func:`sbc_internal_model`: (e', v_follower, w_follower)."""
     w_law = law_w if law_w is not None else _derived_sbc_w()
     sym = {str(s): s for s in w_law.free_symbols}
     v, w, el, b, cp, spsi = (sp.Symbol(p, real=True) for p in SBC_PARAMETERS)
@@ -163,10 +186,10 @@ def sbc_internal_model(ctrl: SBC, d: float, env: Envelope, box: OutputBox,
     theta_i = sym.get("theta_i", sp.Symbol("theta_i", real=True))
     theta_j = sym.get("theta_j", sp.Symbol("theta_j", real=True))
     subs = {
-        sym.get("s_ij", sp.Symbol("s_ij")): _q(to_fraction(ctrl.k1)) * el,
+        sym.get("s_ij", sp.Symbol("s_ij")): _q(k1) * el,
         sym.get("b_ij", sp.Symbol("b_ij")): b,
-        sym.get("l_ij", sp.Symbol("l_ij")): _q(to_fraction(ctrl.l_d)) - el,
-        sym.get("d", sp.Symbol("d")): _q(to_fraction(d)),
+        sym.get("l_ij", sp.Symbol("l_ij")): _q(l_d) - el,
+        sym.get("d", sp.Symbol("d")): _q(d),
         sym.get("v_i", sp.Symbol("v_i")): v,
         sym.get("omega_i", sp.Symbol("omega_i")): w,
         theta_i: E + theta_j,
@@ -180,12 +203,7 @@ def sbc_internal_model(ctrl: SBC, d: float, env: Envelope, box: OutputBox,
     e_dot = reduce_circles(sp.expand(w - w_follower), [(spsi, cp)])
     if theta_j in e_dot.free_symbols or psi in e_dot.free_symbols:
         raise ValueError("SBC internal dynamics did not reduce to (e, parameters)")
-    (clo, chi), (slo, shi) = arc_box(ctrl.psi_d, float(box.e_psi))
-    k2 = to_fraction(ctrl.k2)
-    pbox = ((env.v_lo, env.v_hi), (-env.w, env.w), (-box.e_l, box.e_l), (-k2 * box.e_psi, k2 * box.e_psi),
-            (clo, chi), (slo, shi))
-    return InternalModel(ctrl.name, _polynomial_system(e_dot, SBC_PARAMETERS, pbox), e_dot, SBC_PARAMETERS, pbox,
-                         (v_follower, w_follower))
+    return e_dot, v_follower, w_follower
 
 
 def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, box: OutputBox,
@@ -236,3 +254,65 @@ def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, bo
     D = Polynomial.from_sympy(sp.expand(orientation * den), STATES + params)
     model = InternalModel(ctrl.name, _polynomial_system(e_dot_scaled, params, pbox), e_dot_scaled, params, pbox)
     return model, D, orientation
+
+
+SBC_JOINT_PARAMETERS = ("v_g", "w_g", "e_lL", "b_L", "c_psiL", "s_psiL", "s_eL", "c_eL",
+                        "e_l", "b", "c_psi", "s_psi")
+
+
+def sbc_joint_model(ctrl: SBC, d: float, leader_ctrl: SBC, d_leader: float, grand_env: Envelope,
+                    leader_box: OutputBox, leader_e_bound: float, box: OutputBox,
+                    law_w: sp.Expr | None = None, law_v: sp.Expr | None = None) -> InternalModel:
+    """Internal dynamics of SB_LjC when the leader L itself runs SB_gLC and sits in its goal.
+
+    Instead of a box around the leader's inputs (an envelope), the leader's (v_L, w_L) are its own
+    control law evaluated at its state: orientation error ``e_L`` in ``[-bound, bound]`` (a rational box
+    around its sine and cosine), output errors in ``leader_box``, and its leader's inputs in
+    ``grand_env``. This keeps the correlation between the leader's turning and its heading error that
+    an envelope throws away.
+    """
+    e_dot, v_follower, w_follower = _joint_symbolic(
+        (to_fraction(ctrl.k1), to_fraction(ctrl.l_d), to_fraction(d)),
+        (to_fraction(leader_ctrl.k1), to_fraction(leader_ctrl.l_d), to_fraction(d_leader)), law_w, law_v)
+    leader = sbc_internal_model(leader_ctrl, d_leader, grand_env, leader_box, law_w, law_v)
+    (clo, chi), (slo, shi) = arc_box(ctrl.psi_d, float(box.e_psi))
+    (cl_lo, cl_hi), (sl_lo, sl_hi) = arc_box(0.0, leader_e_bound)
+    k2 = to_fraction(ctrl.k2)
+    pbox = leader.box[:6] + ((sl_lo, sl_hi), (cl_lo, cl_hi), (-box.e_l, box.e_l), (-k2 * box.e_psi, k2 * box.e_psi),
+                             (clo, chi), (slo, shi))
+    return InternalModel(ctrl.name, _polynomial_system(e_dot, SBC_JOINT_PARAMETERS, pbox), e_dot,
+                         SBC_JOINT_PARAMETERS, pbox, (v_follower, w_follower))
+
+
+@lru_cache(maxsize=64)
+def _joint_symbolic(follower: tuple, leader_params: tuple, law_w, law_v):
+    k1, l_d, d = follower
+    v_l, w_l = _sbc_symbolic(*leader_params, law_w, law_v)[1:]
+    rename = {sp.Symbol(a, real=True): sp.Symbol(b, real=True) for a, b in
+              zip(SBC_PARAMETERS, ("v_g", "w_g", "e_lL", "b_L", "c_psiL", "s_psiL"), strict=True)}
+    s_l, c_l = sp.Symbol("s_eL", real=True), sp.Symbol("c_eL", real=True)
+
+    def as_params(expr):
+        out = sp.expand(sp.expand_trig(expr)).subs({sp.sin(E): s_l, sp.cos(E): c_l})
+        return sp.expand(out.xreplace(rename))
+
+    v_leader, w_leader = as_params(v_l), as_params(w_l)
+    w_law = law_w if law_w is not None else _derived_sbc_w()
+    v_law = law_v if law_v is not None else _derived_sbc_v()
+    sym = {str(s): s for s in w_law.free_symbols | v_law.free_symbols}
+    get = lambda n: sym.get(n, sp.Symbol(n, real=True))
+    el, b, cp, spsi = (sp.Symbol(p, real=True) for p in ("e_l", "b", "c_psi", "s_psi"))
+    subs = {
+        get("s_ij"): _q(k1) * el, get("b_ij"): b, get("l_ij"): _q(l_d) - el,
+        get("d"): _q(d), get("v_i"): v_leader, get("omega_i"): w_leader,
+        get("theta_i"): E + get("theta_j"),
+    }
+    pairs = [(spsi, cp), (sp.Symbol("s_psiL", real=True), sp.Symbol("c_psiL", real=True)), (s_l, c_l)]
+
+    def follower(law):
+        out = sp.expand_trig(sp.expand(law.subs(subs)))
+        return reduce_circles(out.subs({sp.sin(get("psi_ij")): spsi, sp.cos(get("psi_ij")): cp}), pairs)
+
+    w_follower, v_follower = follower(w_law), follower(v_law)
+    e_dot = reduce_circles(sp.expand(w_leader - w_follower), pairs)
+    return e_dot, v_follower, w_follower
