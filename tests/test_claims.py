@@ -105,10 +105,11 @@ def test_eq19_wrong_law_of_cosines_is_refuted():
 # -- other configs and the CLI ----------------------------------------------------------------
 def test_six_robots_all_modes():
     claims = {c.id: c for c in build_claims(SIX)}
-    for mode in ("start", "left", "back", "wedge"):
+    for mode in (m.name for m in SIX.modes):
         assert claims[f"mode:{mode}"].verdict == "confirmed"
     assert claims["eq19"].verdict == "conditional"
-    assert "S25S35" in claims["thm2.2"].evidence
+    ssc = [c for _, c in SIX.mode(SIX.desired_mode).assignment if SIX.controller(c).kind == "SSC"]
+    assert any(name in claims["thm2.2"].evidence for name in ssc)
 
 
 def test_cli_derive_writes_every_row(tmp_path, capsys):

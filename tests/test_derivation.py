@@ -125,7 +125,7 @@ def test_derived_cascade_matches_raw_geometry(mode):
         np.testing.assert_allclose(num.f(x, p), fd, rtol=1e-6, atol=1e-6)
 
 
-@pytest.mark.parametrize("mode", ["start", "wedge"])
+@pytest.mark.parametrize("mode", ["start", SIX.desired_mode])
 def test_six_robot_cascade_matches_raw_geometry(mode):
     loop = FormationDerivation(SIX).derive(mode)
     num = compile_mode(loop, casadi=False)

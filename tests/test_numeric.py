@@ -27,7 +27,7 @@ def _sympy_values(loop, x, p):
 
 
 @pytest.mark.parametrize(("formation", "mode"), [(THREE, "q1"), (THREE, "q2"), (THREE, "q3"), (THREE, "q5"),
-                                                  (SIX, "wedge")])
+                                                  (SIX, SIX.desired_mode)])
 def test_numeric_matches_sympy(formation, mode):
     loop = FormationDerivation(formation).derive(mode)
     num = compile_mode(loop)

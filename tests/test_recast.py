@@ -52,9 +52,10 @@ def test_positivity_conditions_hold_at_the_desired_formation():
 
 
 def test_follower_recast_has_leader_inputs_as_bounded_parameters():
-    loop = FormationDerivation(SIX).derive("wedge")
+    loop = FormationDerivation(SIX).derive(SIX.desired_mode)
     system = recast_follower(loop, "R5", SIX)
-    assert {str(p) for p in system.params} >= {"v_R2", "omega_R2", "v_R3", "omega_R3"}
+    leaders = SIX.controller(SIX.mode(SIX.desired_mode).controller_of("R5")).leaders
+    assert {str(p) for p in system.params} >= {f"{q}_{r}" for r in leaders for q in ("v", "omega")}
     bounds = {str(p): (lo, hi) for p, lo, hi in system.param_bounds}
     assert bounds["omega_R2"] == (-4.0, 4.0)
     assert recast_residual(system, samples=15, seed=2) < 1e-12
