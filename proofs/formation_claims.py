@@ -60,6 +60,12 @@ def vertices(box) -> list[tuple[Fraction, ...]]:
     return list(itertools.product(*sides))
 
 
+def _not_multilinear(p: Polynomial, parameters, what: str) -> list[str]:
+    """Failures for each parameter in which ``p`` has degree above one (the vertex reduction needs <= 1)."""
+    return [f"{what} is not multilinear in the parameters: degree {p.degree_in(q)} in {q}"
+            for q in parameters if p.degree_in(q) > 1][:1]
+
+
 def _at_vertex(p: Polynomial, parameters, vertex) -> Polynomial:
     v = p.variables
     return p.substitute({name: Polynomial.constant(v, value) for name, value in zip(parameters, vertex, strict=True)})
@@ -99,12 +105,7 @@ class AttractingVerticesClaim(ClaimKind):
         return tuple(out)
 
     def preconditions(self, system, data):
-        failures = _v_preconditions(system, data.V)
-        vdot = _lie(system, data.V)
-        for p in system.parameters:
-            if vdot.degree_in(p) > 1:
-                failures.append(f"dV/dt is not multilinear in the parameters: degree {vdot.degree_in(p)} in {p}")
-        return failures
+        return _v_preconditions(system, data.V) + _not_multilinear(_lie(system, data.V), system.parameters, "dV/dt")
 
     def meaning(self, system, data):
         return (f"for all (time-varying) parameters in the box, trajectories starting in {{V <= "
@@ -342,11 +343,10 @@ class AngleBandClaim(ClaimKind):
         failures = _angle_system_check(system, V) if a else ["needs exactly one recast angle as the state"]
         if failures:
             return failures
-        failures = _v_preconditions(system, V)
         vdot = _lie(system, V)
-        for p in system.parameters:
-            if vdot.degree_in(p) > 1:
-                return failures + [f"dV/dt is not multilinear in the parameters: degree {vdot.degree_in(p)} in {p}"]
+        failures = _v_preconditions(system, V) + _not_multilinear(vdot, system.parameters, "dV/dt")
+        if failures:
+            return failures
         lo2, hi2 = _t2(data.level), _t2(data.outer_level)
         form = _HalfAngleForm(-vdot, a.sin_name, a.cos_name, system.parameters)
         for k, (vertex, coeffs) in enumerate(form.all_vertices(system.parameter_box)):
@@ -392,9 +392,9 @@ class AngleBoundClaim(ClaimKind):
         a = system.angles[0] if system.angles else None
         if a is None or len(system.states) != 2:
             return ["needs exactly one recast angle as the state"]
-        for p in system.parameters:
-            if data.p.degree_in(p) > 1:
-                return [f"p is not multilinear in the parameters: degree {data.p.degree_in(p)} in {p}"]
+        failures = _not_multilinear(data.p, system.parameters, "p")
+        if failures:
+            return failures
         form = _HalfAngleForm(data.upper - data.p, a.sin_name, a.cos_name, system.parameters)
         for k, (_, coeffs) in enumerate(form.all_vertices(system.parameter_box)):
             why = _positive_on_band(coeffs, Fraction(0), _t2(data.level))
