@@ -3,25 +3,34 @@
 For every SBC and SSC controller of a formation the engine samples initial *relative* states of the
 controlled robot (SBC: ``(l, psi, e_theta)``; SSC: ``(l_ik, l_jk, e_theta)``, with
 ``e_theta = theta_leader - theta_follower`` of the first leader) uniformly inside a region and inside
-a box around it, places the leader(s) on the reference trajectory in their desired shape, simulates
-the follower under that controller (no switching), once with the true state and once with the EKF
-in the loop, and reports
+a box around it, places the leader(s), simulates the follower under that controller (no switching),
+once with the true state and once with the EKF in the loop, and reports
 
-* the fraction of runs that stayed in the region and reached the goal (outputs within tolerance),
+* the fraction of runs that stayed in the region and reached the goal,
 * **soundness alarms**: ideal runs that start inside a *certified* region and leave it or miss the
   goal (the command exits 1 and prints the seed, chunk and initial state to reproduce them),
 * the empirical region-of-attraction volume (inside the outer box) against the region's volume,
 * the EKF success rate and estimation-error statistics.
 
-Regions follow the :class:`Region` protocol (``contains``, ``sample``, ``volume``). Today only
-:class:`BoxRegion` exists as a default; a certified sublevel set ``{V(x) <= level}`` read from a
-certificate file is a :class:`SublevelRegion` (see :func:`load_region` for the file format).
+Regions follow the :class:`Region` protocol (``contains``, ``sample``, ``volume``): a
+:class:`BoxRegion` (a default box about the goal, or a certified domain, see
+:mod:`sim.certified_regions`) or a certified sublevel set ``{V(x) <= level}`` read from a certificate
+file (:class:`SublevelRegion`, see :func:`load_region` for the file format).
 
-Work is cut into chunks (``chunk_size`` runs simulated together); chunk ``c`` of the ``k``-th
-controller draws from ``Generator(PCG64(SeedSequence(seed, spawn_key=(k, c))))`` (the per-chunk
-streams of :mod:`verify.campaign`, one family per controller), so a run is reproduced from
-``(seed, controller, chunk, index)`` alone (:func:`reproduce_alarm`) and memory is bounded by the
-chunk size whatever the number of runs.
+A :class:`ControllerSetup` makes the campaign check a certificate under its own assumptions: the
+leaders start at states drawn in their certified goals (the cascade assumption), the reference
+robot's inputs are drawn inside the assumed bounds (:class:`ReferenceInputs`: piecewise constant, or
+the config's own inputs when inside them), and "reached the goal" means every sample of the last
+``settle_window`` seconds lies in the certified goal. Without a setup the leaders sit at their
+desired places, the config's inputs drive the reference, and the goal is the outputs within
+``tol_l`` / ``tol_psi`` (averaged over that window).
+
+Work is cut into chunks (``chunk_size`` runs simulated together) and run by
+:func:`verify.campaign.run_campaign` on any executor (in-process, process pool, Dask): chunk ``c`` of
+the ``k``-th controller draws from ``Generator(PCG64(SeedSequence(seed, spawn_key=(k, c))))``
+(``spawn_prefix=(k,)``), so results are identical whatever the executor, a run is reproduced from
+``(seed, controller, chunk, index)`` alone (:func:`reproduce_alarm`; alarms also record the initial
+poses and input profile) and memory is bounded by the chunk size whatever the number of runs.
 """
 
 from __future__ import annotations
@@ -48,7 +57,7 @@ from .supervisor import SupervisorOptions
 __all__ = ["Region", "BoxRegion", "SublevelRegion", "RegionFileError", "load_region", "default_region",
            "MonteCarloOptions", "equilibrium_heading_range", "ControllerReport", "MonteCarloResult",
            "state_names", "run_montecarlo", "reproduce_alarm", "region_from_certificate",
-           "regions_from_directory", "place_initial_states", "relative_state"]
+           "regions_from_directory", "place_initial_states", "relative_state", "ReferenceInputs", "ControllerSetup"]
 
 
 class RegionFileError(InputError):
@@ -425,6 +434,11 @@ class ControllerReport:
     ekf_errors: dict
     # up to MonteCarloOptions.plot_samples runs for plots (arrays; left out of the JSON)
     scatter: dict = field(default_factory=dict, repr=False, compare=False)
+    success_fraction: float | None = None  # ideal runs from inside the region that stayed and reached the goal
+    sets: dict = field(default_factory=dict)  # region, outer box, certified goal, leader goals, input bounds
+    # wall time and executor of the campaign (left out of the JSON, which is identical on every executor)
+    seconds: float = field(default=0.0, compare=False)
+    executor: str = field(default="", compare=False)
 
 
 @dataclass(frozen=True)
@@ -442,7 +456,63 @@ class MonteCarloResult:
     def to_json(self) -> dict:
         return {"formation": self.formation, "seed": self.seed, "options": self.options, "versions": self.versions,
                 "alarm_count": self.alarm_count,
-                "controllers": [{k: v for k, v in vars(r).items() if k != "scatter"} for r in self.reports]}
+                "controllers": [{k: v for k, v in vars(r).items() if k not in self._not_json} for r in self.reports]}
+
+    _not_json = frozenset({"scatter", "seconds", "executor"})
+
+
+@dataclass(frozen=True)
+class ReferenceInputs:
+    """How the reference robot's inputs are drawn: ``v in [v_min, v_max]``, ``|w| <= w_max``.
+
+    Each chunk's runs are cut into ``profiles_per_chunk`` consecutive groups, each simulated under
+    its own input profile: piecewise constant, ``segment`` seconds per piece, ``v`` and ``w`` uniform
+    in the bounds. With ``include_config`` the first group of every chunk runs the config's own
+    ``v(t), w(t)`` instead, when it stays inside the bounds over the horizon.
+
+    Attributes
+    ----------
+    v_min, v_max : float
+        Bounds on the reference speed [m/s].
+    w_max : float
+        Bound on the reference turn rate [rad/s].
+    segment : float
+        Length of a constant piece [s].
+    profiles_per_chunk : int
+        Input profiles (groups of runs) per chunk.
+    include_config : bool
+        Use the config's own inputs for the first group (if inside the bounds).
+    """
+
+    v_min: float
+    v_max: float
+    w_max: float
+    segment: float = 5.0
+    profiles_per_chunk: int = 4
+    include_config: bool = True
+
+
+@dataclass(frozen=True)
+class ControllerSetup:
+    """What a certified campaign adds to a controller's region (see :mod:`sim.certified_regions`).
+
+    Attributes
+    ----------
+    goal : BoxRegion or None
+        The certified goal in the controller's coordinates. When given, an ideal run *reaches the goal*
+        when every sample of the last ``settle_window`` seconds lies in it (otherwise: outputs within
+        the options' tolerances, averaged over that window).
+    leader_goals : tuple of (str, BoxRegion)
+        ``(controller, goal)`` for each (transitive) leader that is itself a follower, leaders first:
+        the leader is placed at a state drawn uniformly in the goal of the controller it runs in the
+        desired mode (the cascade assumption of the certificates).
+    reference : ReferenceInputs or None
+        Draw the reference robot's inputs inside these bounds (None: the config's inputs).
+    """
+
+    goal: BoxRegion | None = None
+    leader_goals: tuple[tuple[str, BoxRegion], ...] = ()
+    reference: ReferenceInputs | None = None
 
 
 def _shape_poses(formation: Formation) -> np.ndarray:
@@ -460,35 +530,37 @@ def _shape_poses(formation: Formation) -> np.ndarray:
     return np.array(poses)
 
 
-def place_initial_states(formation: Formation, controller, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def place_initial_states(formation: Formation, controller, states: np.ndarray,
+                         base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Initial poses (n, R, 3) realising relative states (n, 3) of ``controller``'s robot.
 
+    ``base`` (n, R, 3) gives the other robots' poses (default: every robot at its desired place).
     Returns ``(poses, valid)``; ``valid`` is False where an SSC state violates the triangle inequality.
     """
-    base = _shape_poses(formation)
     names = [r.name for r in formation.robots]
     j = names.index(controller.robot)
     d = formation.robot(controller.robot).d
     n = len(states)
-    poses = np.repeat(base[None], n, axis=0)
+    poses = np.repeat(_shape_poses(formation)[None], n, axis=0) if base is None else np.array(base, dtype=float)
     valid = np.ones(n, dtype=bool)
     if isinstance(controller, SBC):
         i = names.index(controller.leader)
-        leader = base[i]
+        leader = poses[:, i]
         l, psi, e = states[:, 0], states[:, 1], states[:, 2]
-        th_j = leader[2] - e
-        px = leader[0] + l * np.cos(leader[2] + psi)
-        py = leader[1] + l * np.sin(leader[2] + psi)
+        th_j = leader[:, 2] - e
+        px = leader[:, 0] + l * np.cos(leader[:, 2] + psi)
+        py = leader[:, 1] + l * np.sin(leader[:, 2] + psi)
     else:
         i1, i2 = (names.index(n_) for n_ in controller.leaders)
-        th_j = base[i1, 2] - states[:, 2]
+        th_j = poses[:, i1, 2] - states[:, 2]
         px = np.empty(n)
         py = np.empty(n)
         for k in range(n):  # placement only (once per run, not per step)
-            p = ssc_point(tuple(base[i1, :2]), tuple(base[i2, :2]), (states[k, 0], states[k, 1]), controller.side)
+            p = ssc_point(tuple(poses[k, i1, :2]), tuple(poses[k, i2, :2]), (states[k, 0], states[k, 1]),
+                          controller.side)
             if p is None:
                 valid[k] = False
-                p = (base[j, 0] + d, base[j, 1])
+                p = (poses[k, j, 0] + d, poses[k, j, 1])
             px[k], py[k] = p
     poses[:, j, 0] = px - d * np.cos(th_j)
     poses[:, j, 1] = py - d * np.sin(th_j)
@@ -518,85 +590,14 @@ def _unwrap_near(x: np.ndarray, region_center: np.ndarray, angular: Sequence[boo
     return x
 
 
-class _Progress:
-    def __init__(self, total: int, enabled: bool, stream=None):
-        self.total, self.done, self.enabled = max(total, 1), 0, enabled
-        self.stream = stream or sys.stderr
-        self.label = ""
-
-    def show(self, partial: float = 0.0):
-        if not self.enabled:
-            return
-        frac = min((self.done + partial) / self.total, 1.0)
-        bar = "#" * int(30 * frac)
-        self.stream.write(f"\r[{bar:<30}] {100 * frac:5.1f}% {self.label:<40}")
-        self.stream.flush()
-
-    def advance(self, n: int):
-        self.done += n
-        self.show()
-
-    def close(self):
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def _chunk_rng(seed: int, controller_index: int, chunk: int) -> np.random.Generator:
-    """The stream of one chunk of one controller: ``SeedSequence(seed, spawn_key=(controller, chunk))``."""
+    """The stream of one chunk of one controller: ``SeedSequence(seed, spawn_key=(controller, chunk))``.
+
+    It is :meth:`verify.campaign.Chunk.rng` of chunk ``chunk`` of a campaign with
+    ``spawn_prefix=(controller,)``.
+    """
     seq = np.random.SeedSequence(seed, spawn_key=(controller_index, chunk))
     return np.random.Generator(np.random.PCG64(seq))
-
-
-def _simulate_chunk(formation, controller, poses0, region, goal, opts: MonteCarloOptions, ekf: bool,
-                    sim_seed: int, progress: _Progress, weight: int):
-    """Simulate one chunk; returns per-run stayed, reached, final relative state and EKF errors."""
-    names = [r.name for r in formation.robots]
-    d = formation.robot(controller.robot).d
-    n = len(poses0)
-    lo, hi = region.bounding_box()
-    center = (lo + hi) / 2
-    angular = [nm in ("psi", "e_theta") for nm in region.names]
-    stayed = np.ones(n, dtype=bool)
-    rate = formation.sensors.rate
-    n_steps = int(round(opts.duration * rate))
-    window_start = n_steps - max(int(round(opts.settle_window * rate)), 1)
-    acc_state = np.zeros((n, 3))
-    acc_err = np.zeros((n, 3))  # |v|, |w|, |heading| errors of the controller's first pair
-    count = [0]
-    leaders = controller.leaders
-    first_leader = names.index(leaders[0])
-    j = names.index(controller.robot)
-    pair_index: list[int] = []
-
-    def observer(k, t, poses, est, active, v, w):
-        x = _unwrap_near(relative_state(controller, poses, names, d), center, angular)
-        stayed[:] &= region.contains(x)
-        if k >= window_start:
-            acc_state[:] += x
-            count[0] += 1
-            if est is not None:
-                p = pair_index[0]
-                th = poses[:, first_leader, 2] - poses[:, j, 2]
-                acc_err[:, 0] += np.abs(est[:, p, 3] - v[:, first_leader])
-                acc_err[:, 1] += np.abs(est[:, p, 4] - w[:, first_leader])
-                acc_err[:, 2] += np.abs(wrap_angle(est[:, p, 2] - th))
-        if k % max(n_steps // 20, 1) == 0:
-            progress.show(weight * k / n_steps)
-
-    # which EKF pair is (first leader -> robot): the simulator's pair order is palette-driven
-    from .batch import _Plan
-
-    plan = _Plan(formation, {controller.robot: controller.name})
-    pair_index.append(plan.pair_index[(first_leader, j)])
-    sim_opts = SimulationOptions(n_copies=n, seed=sim_seed, ekf=ekf, duration=opts.duration, record=False,
-                                 fixed_controllers=_fixed_assignment(formation, controller),
-                                 supervisor=opts.supervisor, ekf_options=opts.ekf_options)
-    res = simulate(formation, sim_opts, poses0=poses0, observer=observer)
-    final = acc_state / max(count[0], 1)
-    reached = goal(final) & ~res.nonfinite
-    errors = acc_err / max(count[0], 1)
-    return stayed & ~res.nonfinite, reached, final, errors, res.nonfinite
 
 
 def _fixed_assignment(formation: Formation, controller) -> tuple[tuple[str, str], ...]:
@@ -619,6 +620,179 @@ def _goal(controller, opts: MonteCarloOptions):
     return goal
 
 
+def _tolerant_goal(goal: BoxRegion, opts: MonteCarloOptions) -> BoxRegion:
+    """The certified goal widened to the campaign's tolerances (the EKF cannot beat sensor noise)."""
+    lo, hi = goal.bounding_box()
+    mid, half = (lo + hi) / 2, (hi - lo) / 2
+    for k, name in enumerate(goal.names):
+        if name == "e_theta":
+            half[k] += opts.tol_psi
+        else:
+            half[k] = max(half[k], opts.tol_psi if name == "psi" else opts.tol_l)
+    return BoxRegion(goal.names, tuple(mid - half), tuple(mid + half), False, f"tolerant {goal.source}")
+
+
+def _config_inputs_inside(formation: Formation, ref: ReferenceInputs, duration: float) -> bool:
+    v_fn, w_fn = formation.reference.numeric()
+    ts = np.linspace(0.0, duration, max(int(duration * 100), 2))
+    v = np.broadcast_to(np.asarray(v_fn(ts), dtype=float), ts.shape)
+    w = np.broadcast_to(np.asarray(w_fn(ts), dtype=float), ts.shape)
+    eps = 1e-9
+    return bool(np.all(v >= ref.v_min - eps) and np.all(v <= ref.v_max + eps) and np.all(np.abs(w) <= ref.w_max + eps))
+
+
+def _draw_profiles(rng: np.random.Generator, ref: ReferenceInputs, config_ok: bool, duration: float) -> list:
+    """Input profiles of one chunk: ``"config"`` or a list of ``(until, v, w)`` pieces (last until = None)."""
+    pieces = max(1, math.ceil(duration / ref.segment))
+    out: list = []
+    for k in range(ref.profiles_per_chunk):
+        if k == 0 and ref.include_config and config_ok:
+            out.append("config")
+            continue
+        v = ref.v_min + (ref.v_max - ref.v_min) * rng.random(pieces)
+        w = ref.w_max * (2 * rng.random(pieces) - 1)
+        out.append([((m + 1) * ref.segment if m < pieces - 1 else None, float(v[m]), float(w[m]))
+                    for m in range(pieces)])
+    return out
+
+
+def _with_reference(formation: Formation, profile) -> Formation:
+    """``formation`` with the reference inputs of ``profile`` (``"config"`` or pieces ``(until, v, w)``)."""
+    if profile == "config" or profile is None:
+        return formation
+    import sympy as sp
+
+    from hybrid.formation import Reference, T
+
+    def piecewise(col):
+        return sp.Piecewise(*[(sp.Float(p[col]), sp.true if p[0] is None else sp.StrictLessThan(T, sp.Float(p[0])))
+                              for p in profile])
+
+    ref = Reference(formation.reference.robot, piecewise(1), piecewise(2), "piecewise")
+    return dataclasses.replace(formation, reference=ref)
+
+
+def _place_with_leaders(formation: Formation, controller, states: np.ndarray,
+                        leader_states: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """Leaders at their drawn goal states (leaders first), then the follower at ``states``."""
+    base = None
+    valid = np.ones(len(states), dtype=bool)
+    for cname, ls in leader_states.items():
+        base, ok = place_initial_states(formation, formation.controller(cname), ls, base)
+        valid &= ok
+    poses, ok = place_initial_states(formation, controller, states, base)
+    return poses, valid & ok
+
+
+def _simulate_runs(formation, controller, poses0, region, goal, goal_box, opts: MonteCarloOptions, ekf: bool,
+                   sim_seed: int):
+    """Simulate runs together; returns per-run stayed, reached, final relative state and EKF errors."""
+    names = [r.name for r in formation.robots]
+    d = formation.robot(controller.robot).d
+    n = len(poses0)
+    lo, hi = region.bounding_box()
+    center = (lo + hi) / 2
+    angular = [nm in ("psi", "e_theta") for nm in region.names]
+    stayed = np.ones(n, dtype=bool)
+    in_goal = np.ones(n, dtype=bool)
+    rate = formation.sensors.rate
+    n_steps = int(round(opts.duration * rate))
+    window_start = n_steps - max(int(round(opts.settle_window * rate)), 1)
+    acc_state = np.zeros((n, 3))
+    acc_err = np.zeros((n, 3))  # |v|, |w|, |heading| errors of the controller's first pair
+    count = [0]
+    first_leader = names.index(controller.leaders[0])
+    j = names.index(controller.robot)
+    from .batch import _Plan
+
+    # which EKF pair is (first leader -> robot): the simulator's pair order is palette-driven
+    pair = _Plan(formation, {controller.robot: controller.name}).pair_index[(first_leader, j)]
+
+    def observer(k, t, poses, est, active, v, w):
+        x = _unwrap_near(relative_state(controller, poses, names, d), center, angular)
+        stayed[:] &= region.contains(x)
+        if k >= window_start:
+            acc_state[:] += x
+            count[0] += 1
+            if goal_box is not None:
+                in_goal[:] &= goal_box.contains(x)
+            if est is not None:
+                th = poses[:, first_leader, 2] - poses[:, j, 2]
+                acc_err[:, 0] += np.abs(est[:, pair, 3] - v[:, first_leader])
+                acc_err[:, 1] += np.abs(est[:, pair, 4] - w[:, first_leader])
+                acc_err[:, 2] += np.abs(wrap_angle(est[:, pair, 2] - th))
+
+    sim_opts = SimulationOptions(n_copies=n, seed=sim_seed, ekf=ekf, duration=opts.duration, record=False,
+                                 fixed_controllers=_fixed_assignment(formation, controller),
+                                 supervisor=opts.supervisor, ekf_options=opts.ekf_options)
+    res = simulate(formation, sim_opts, poses0=poses0, observer=observer)
+    final = acc_state / max(count[0], 1)
+    if goal_box is None:
+        reached = goal(final)
+    elif ekf:
+        reached = _tolerant_goal(goal_box, opts).contains(final)
+    else:
+        reached = in_goal & (count[0] > 0)
+    reached = reached & ~res.nonfinite
+    errors = acc_err / max(count[0], 1)
+    return stayed & ~res.nonfinite, reached, final, errors, res.nonfinite
+
+
+@dataclass(frozen=True)
+class _ChunkPayload:
+    """Everything one controller's chunks need (picklable: shipped to worker processes)."""
+
+    formation: Formation
+    controller: str
+    region: Region
+    outer: BoxRegion
+    setup: ControllerSetup | None
+    options: MonteCarloOptions
+
+
+def _montecarlo_chunk(chunk, payload: _ChunkPayload) -> dict:
+    """One chunk of one controller's campaign (a :func:`verify.campaign.run_campaign` task)."""
+    formation, opts, region, setup = payload.formation, payload.options, payload.region, payload.setup
+    ctrl = formation.controller(payload.controller)
+    rng = chunk.rng()
+    size = chunk.size
+    n_in = size // 2
+    states = np.concatenate([region.sample(rng, n_in), payload.outer.sample(rng, size - n_in)])
+    inside = region.contains(states)
+    sim_seed = int(rng.integers(2 ** 62))
+    leader_states = {}
+    profiles: list = [None]
+    if setup is not None:
+        leader_states = {cname: goal.sample(rng, size) for cname, goal in setup.leader_goals}
+        if setup.reference is not None:
+            config_ok = _config_inputs_inside(formation, setup.reference, opts.duration)
+            profiles = _draw_profiles(rng, setup.reference, config_ok, opts.duration)
+    poses0, valid = _place_with_leaders(formation, ctrl, states, leader_states)
+    group = np.arange(size) * len(profiles) // max(size, 1)
+    goal_fn = _goal(ctrl, opts)
+    goal_box = setup.goal if setup is not None else None
+    out = {k: np.zeros(size, dtype=bool) for k in ("stayed_i", "reached_i", "stayed_e", "reached_e", "nonfinite")}
+    out["err_e"] = np.zeros((size, 3))
+    out["final_i"] = np.zeros((size, 3))
+    for g, profile in enumerate(profiles):
+        sel = group == g
+        if not sel.any():
+            continue
+        f_g = _with_reference(formation, profile)
+        seed_g = (sim_seed + g) % 2 ** 62
+        st_i, re_i, fin_i, _, nf_i = _simulate_runs(f_g, ctrl, poses0[sel], region, goal_fn, goal_box, opts, False,
+                                                    seed_g)
+        st_e, re_e, _, err_e, nf_e = _simulate_runs(f_g, ctrl, poses0[sel], region, goal_fn, goal_box, opts, True,
+                                                    seed_g)
+        out["stayed_i"][sel], out["reached_i"][sel], out["final_i"][sel] = st_i, re_i, fin_i
+        out["stayed_e"][sel], out["reached_e"][sel], out["err_e"][sel] = st_e, re_e, err_e
+        out["nonfinite"][sel] = nf_i | nf_e
+    out.update(states=states, inside=inside, valid=valid, from_outer=np.arange(size) >= n_in, poses0=poses0,
+               group=group, profiles=profiles, sim_seed=sim_seed,
+               leader_states={k: v for k, v in leader_states.items()})
+    return out
+
+
 def _rates(inside, valid, stayed, reached) -> dict:
     def frac(mask, ok):
         m = mask & valid
@@ -633,25 +807,63 @@ def _rates(inside, valid, stayed, reached) -> dict:
     }
 
 
-def reproduce_alarm(formation: Formation, alarm: dict, duration: float = 20.0):
-    """Re-simulate one alarm's run (true state, recorded) from its initial state.
+def reproduce_alarm(formation: Formation, alarm: dict, duration: float | None = None):
+    """Re-simulate one alarm's run (true state, recorded) from what the alarm records.
 
-    Ideal runs of a fixed controller do not depend on the random stream (noise only enters the
-    guards, which a fixed controller ignores), so this reproduces the campaign's run exactly.
+    Uses the alarm's ``initial_poses`` (all robots, leaders in their goals) and ``reference`` input
+    profile when present, else places the follower from ``initial_state`` with the others at their
+    desired places. Ideal runs of a fixed controller do not depend on the random stream (noise only
+    enters the guards, which a fixed controller ignores), so this reproduces the campaign's run exactly.
     """
     ctrl = formation.controller(alarm["controller"])
-    state = np.array([[alarm["initial_state"][n] for n in state_names(ctrl)]])
-    poses0, _ = place_initial_states(formation, ctrl, state)
+    if alarm.get("initial_poses") is not None:
+        poses0 = np.array([alarm["initial_poses"][r.name] for r in formation.robots], dtype=float)[None]
+    else:
+        state = np.array([[alarm["initial_state"][n] for n in state_names(ctrl)]])
+        poses0, _ = place_initial_states(formation, ctrl, state)
+    profile = alarm.get("reference")
+    if isinstance(profile, list):
+        profile = [tuple(p) for p in profile]
+    duration = alarm.get("duration", 20.0) if duration is None else duration
     opts = SimulationOptions(ekf=False, duration=duration, fixed_controllers=_fixed_assignment(formation, ctrl),
                              seed=alarm.get("seed"))
-    return simulate(formation, opts, poses0=poses0)
+    return simulate(_with_reference(formation, profile), opts, poses0=poses0)
+
+
+def _region_json(region) -> dict:
+    lo, hi = region.bounding_box()
+    return {"variables": list(region.names), "lower": [float(x) for x in lo], "upper": [float(x) for x in hi],
+            "certified": bool(region.certified), "source": region.source}
 
 
 def run_montecarlo(formation: Formation, options: MonteCarloOptions | None = None,
-                   regions: dict[str, Region] | None = None) -> MonteCarloResult:
-    """Run the campaign for every selected controller (see the module docstring)."""
+                   regions: dict[str, Region] | None = None, setups: dict[str, ControllerSetup] | None = None,
+                   executor=None) -> MonteCarloResult:
+    """Run the campaign for every selected controller (see the module docstring).
+
+    Parameters
+    ----------
+    formation : Formation
+        The formation model.
+    options : MonteCarloOptions, optional
+        Campaign options (number of runs, seed, horizon, tolerances, ...).
+    regions : dict of str to Region, optional
+        Region to sample per controller (default: :func:`default_region`, not certified).
+    setups : dict of str to ControllerSetup, optional
+        Certified goal, leader goals and reference input bounds per controller
+        (see :func:`sim.certified_regions.certified_campaign`).
+    executor : verify.campaign.Executor, optional
+        Where chunks run (default in-process); results are identical on every executor.
+
+    Returns
+    -------
+    MonteCarloResult
+    """
+    from verify.campaign import run_campaign
+
     opts = options or MonteCarloOptions()
     regions = dict(regions or {})
+    setups = dict(setups or {})
     selected = [c for c in formation.controllers if isinstance(c, SBC | SSC)]
     if opts.controllers:
         known = {c.name for c in selected}
@@ -664,53 +876,45 @@ def run_montecarlo(formation: Formation, options: MonteCarloOptions | None = Non
         if ctrl is not None and tuple(region.names) != state_names(ctrl):
             raise InputError(f"region of '{name}' has variables {list(region.names)}, expected "
                              f"{list(state_names(ctrl))}")
-    n_chunks_per = max(1, math.ceil(opts.n_runs / opts.chunk_size))
-    progress = _Progress(2 * opts.n_runs * len(selected), opts.progress)
     reports = []
     for c_index, ctrl in enumerate(selected):
         region = regions.get(ctrl.name) or default_region(formation, ctrl)
+        setup = setups.get(ctrl.name)
         lo, hi = region.bounding_box()
         floor = [0.05, -np.inf, -math.pi] if isinstance(ctrl, SBC) else [0.05, 0.05, -math.pi]
         ceiling = [formation.sensors.r2, np.inf, math.pi]
         outer = BoxRegion(region.names, tuple(lo), tuple(hi)).scaled(opts.outer_factor, floor, ceiling)
-        goal = _goal(ctrl, opts)
-        acc = {k: [] for k in ("states", "inside", "valid", "stayed_i", "reached_i", "stayed_e", "reached_e", "err_e",
-                               "nonfinite", "from_outer")}
+        if opts.progress:
+            sys.stderr.write(f"{ctrl.name}: {opts.n_runs} runs ({region.source})\n")
+            sys.stderr.flush()
+        payload = _ChunkPayload(formation, ctrl.name, region, outer, setup, opts)
+        campaign = run_campaign(_montecarlo_chunk, payload, n_items=opts.n_runs, chunk_size=opts.chunk_size,
+                                seed=opts.seed, executor=executor, progress=opts.progress,
+                                spawn_prefix=(c_index,))
+        campaign.raise_for_failures()
+        chunks = campaign.results
+        keys = ("states", "inside", "valid", "stayed_i", "reached_i", "stayed_e", "reached_e", "err_e", "nonfinite",
+                "from_outer")
+        cat = {k: np.concatenate([r[k] for r in chunks]) for k in keys}
         alarms: list[dict] = []
         alarm_count = 0
-        for chunk in range(n_chunks_per):
-            start = chunk * opts.chunk_size
-            size = min(opts.chunk_size, opts.n_runs - start)
-            # a stream per (controller, chunk): independent, and reproducible from the pair alone
-            rng = _chunk_rng(opts.seed, c_index, chunk)
-            n_in = size // 2
-            states = np.concatenate([region.sample(rng, n_in), outer.sample(rng, size - n_in)])
-            inside = region.contains(states)
-            poses0, valid = place_initial_states(formation, ctrl, states)
-            sim_seed = int(rng.integers(2 ** 62))
-            progress.label = f"{ctrl.name} chunk {chunk + 1}/{n_chunks_per} ideal"
-            st_i, re_i, _, _, nf_i = _simulate_chunk(formation, ctrl, poses0, region, goal, opts, False, sim_seed,
-                                                    progress, size)
-            progress.advance(size)
-            progress.label = f"{ctrl.name} chunk {chunk + 1}/{n_chunks_per} EKF"
-            st_e, re_e, _, err_e, nf_e = _simulate_chunk(formation, ctrl, poses0, region, goal, opts, True,
-                                                         sim_seed, progress, size)
-            progress.advance(size)
-            for key, val in (("states", states), ("inside", inside), ("valid", valid), ("stayed_i", st_i),
-                             ("reached_i", re_i),
-                             ("stayed_e", st_e), ("reached_e", re_e), ("err_e", err_e), ("nonfinite", nf_i | nf_e),
-                             ("from_outer", np.arange(size) >= n_in)):
-                acc[key].append(val)
-            if region.certified:
-                bad = inside & valid & ~(st_i & re_i)
+        if region.certified:
+            names = [r.name for r in formation.robots]
+            for chunk, res in zip(campaign.chunks, chunks, strict=True):
+                bad = res["inside"] & res["valid"] & ~(res["stayed_i"] & res["reached_i"])
                 alarm_count += int(bad.sum())
                 for k in np.flatnonzero(bad)[: max(opts.max_alarms - len(alarms), 0)]:
-                    alarms.append({"controller": ctrl.name, "controller_index": c_index, "seed": opts.seed,
-                                   "chunk": chunk,
-                                   "index_in_chunk": int(k), "run": start + int(k),
-                                   "initial_state": dict(zip(region.names, map(float, states[k]), strict=True)),
-                                   "left_region": bool(not st_i[k]), "missed_goal": bool(not re_i[k])})
-        cat = {k: np.concatenate(v) for k, v in acc.items()}
+                    profile = res["profiles"][int(res["group"][k])]
+                    alarms.append({
+                        "controller": ctrl.name, "controller_index": c_index, "seed": opts.seed,
+                        "chunk": chunk.index, "index_in_chunk": int(k), "run": chunk.start + int(k),
+                        "initial_state": dict(zip(region.names, map(float, res["states"][k]), strict=True)),
+                        "leader_states": {c: dict(zip(state_names(formation.controller(c)), map(float, v[k]),
+                                                      strict=True)) for c, v in res["leader_states"].items()},
+                        "initial_poses": {nm: [float(x) for x in res["poses0"][k, r]] for r, nm in enumerate(names)},
+                        "reference": profile, "duration": opts.duration,
+                        "final_state": dict(zip(region.names, map(float, res["final_i"][k]), strict=True)),
+                        "left_region": bool(not res["stayed_i"][k]), "missed_goal": bool(not res["reached_i"][k])})
         inside, valid = cat["inside"], cat["valid"]
         ideal = _rates(inside, valid, cat["stayed_i"], cat["reached_i"])
         ekf = _rates(inside, valid, cat["stayed_e"], cat["reached_e"])
@@ -729,6 +933,11 @@ def run_montecarlo(formation: Formation, options: MonteCarloOptions | None = Non
         frac_outer = float(np.mean((cat["reached_i"] & valid)[from_outer])) if from_outer.any() else 0.0
         empirical = outer.volume() * frac_outer
         rvol = region.volume()
+        sets = {"domain": _region_json(region), "outer": _region_json(outer)}
+        if setup is not None:
+            sets["goal"] = None if setup.goal is None else _region_json(setup.goal)
+            sets["leader_goals"] = {c: _region_json(g) for c, g in setup.leader_goals}
+            sets["reference"] = None if setup.reference is None else dataclasses.asdict(setup.reference)
         reports.append(ControllerReport(
             controller=ctrl.name, kind=ctrl.kind, variables=tuple(region.names), region_source=region.source,
             certified=region.certified, region_volume=rvol, outer_volume=outer.volume(), runs=opts.n_runs,
@@ -737,8 +946,9 @@ def run_montecarlo(formation: Formation, options: MonteCarloOptions | None = Non
             ekf_errors=ekf_errors,
             scatter={k: cat[k][: opts.plot_samples] for k in ("states", "inside", "valid", "reached_i", "stayed_i",
                                                                "reached_e", "stayed_e", "err_e")}
-            | {"box": region.bounding_box()}))
-    progress.close()
+            | {"box": region.bounding_box()},
+            success_fraction=ideal["inside_stayed_and_reached"], sets=sets, seconds=campaign.wall_seconds,
+            executor=campaign.executor))
     opts_json = {k: v for k, v in vars(opts).items() if k not in {"supervisor", "ekf_options"}}
     opts_json["controllers"] = list(opts.controllers)
     return MonteCarloResult(formation.name, opts.seed, opts_json, tuple(reports), versions())

@@ -14,6 +14,7 @@ from verify.composition import (
     report_to_json,
     write_certificates,
 )
+from verify.formation.domains import DomainOptions
 
 from ._common import OutputError, add_config_argument, load, versions, write_json_atomic
 
@@ -32,6 +33,9 @@ def add_parser(subparsers):
     p.add_argument("--expect", metavar="BASELINE", help="exit 1 naming each certificate CERTIFIED in BASELINE "
                                                         "that is not now (or whose margin shrank)")
     p.add_argument("--no-switched", action="store_true", help="skip the switched-stability analysis")
+    p.add_argument("--check-input-limits", action="store_true",
+                   help="certify a controller only if its inputs provably stay inside the robot's v_max/w_max on "
+                        "its domain (the certificates are for the unsaturated loop)")
     p.add_argument("--seed", type=int, default=None, help="seed of the falsification searches (default: config)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     return p
@@ -112,8 +116,9 @@ def run(args) -> int:
             sys.stderr.write(f"[{time.perf_counter() - start:6.1f}s] {msg}\n")
             sys.stderr.flush()
 
-    report = check_composition(formation, args.config, CompositionOptions(switched=not args.no_switched, seed=seed),
-                               progress)
+    options = CompositionOptions(domains=DomainOptions(check_input_limits=args.check_input_limits),
+                                 switched=not args.no_switched, seed=seed)
+    report = check_composition(formation, args.config, options, progress)
     files = write_certificates(report, args.certificates) if args.certificates else {}
     print(format_report(report))
     if args.json:

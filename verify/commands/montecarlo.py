@@ -1,12 +1,21 @@
-"""``verify montecarlo CONFIG -n N --seed S [--json FILE] [--plot FILE] [--certificates DIR]``.
+"""``verify montecarlo CONFIG -n N --seed S [--composition R.json] [--json FILE] [--plot FILE] [--workers N]``.
 
-Monte Carlo validation of every SBC/SSC controller's region (see :mod:`sim.montecarlo`). Without
-certificates each controller gets a default box around its goal (not certified: no alarms). With
-``--certificates DIR`` a file ``DIR/<controller>.json`` replaces the box: a ``formcert-certificate/1``
-file (its ``roa``/``invariant`` sublevel set, see :func:`sim.montecarlo.region_from_certificate`) or
-a simple region file (:func:`sim.montecarlo.load_region`). A run starting inside a certified region
-that leaves it or misses the goal is a soundness alarm: the command prints its seed and initial
-state and exits 1.
+Monte Carlo validation of every SBC/SSC controller's certified domain and goal (see
+:mod:`sim.montecarlo` and :mod:`sim.certified_regions`). By default the domains and goals come from
+``--composition R.json`` (a ``verify check-composition --json`` report) or, without it, from an
+in-process certification (progress on stderr). Initial states are drawn in the certified domain and
+in a box around it, the leaders in their certified goals and the reference inputs inside the
+assumptions; an ideal run from the domain must stay in it and end in the certified goal.
+
+``--certificates DIR`` instead reads ``DIR/<controller>.json`` regions: a ``formcert-certificate/1``
+file (its ``roa``/``invariant`` sublevel set, see :func:`sim.montecarlo.region_from_certificate`) or a
+simple region file (:func:`sim.montecarlo.load_region`), with the leaders at their desired places and
+the config's inputs; ``--default-regions`` uses uncertified boxes around the goals (no alarms).
+
+A run starting inside a certified region that leaves it or misses the goal is a soundness alarm: the
+command prints its seed and initial state and exits 1. ``--workers N`` / ``--scheduler ADDR`` run the
+chunks on local processes or a Dask cluster; every chunk draws from its own stream of the campaign
+seed, so the results are identical on every executor.
 """
 
 from __future__ import annotations
@@ -14,10 +23,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
+import time
 from pathlib import Path
 
 from hybrid.config import load_config
 from hybrid.errors import InputError
+from verify.campaign import add_executor_arguments, executor_from_args
 
 __all__ = ["add_parser", "run"]
 
@@ -34,16 +46,28 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
     p.add_argument("--json", metavar="FILE", help="write the report as JSON")
     p.add_argument("--plot", metavar="FILE", help="write a figure (.png or .svg)")
-    p.add_argument("--certificates", metavar="DIR", help="directory of <controller>.json region files")
+    source = p.add_mutually_exclusive_group()
+    source.add_argument("--composition", metavar="R.json",
+                        help="certified domains and goals from a 'verify check-composition --json' report "
+                             "(default: certify in-process first)")
+    source.add_argument("--certificates", metavar="DIR", help="directory of <controller>.json region files")
+    source.add_argument("--default-regions", action="store_true",
+                        help="uncertified default boxes around the goals (no certification, no alarms)")
     p.add_argument("--controller", action="append", default=[], metavar="NAME",
                    help="only this controller (repeatable)")
-    p.add_argument("--duration", type=float, default=20.0, help="simulated seconds per run (default 20)")
-    p.add_argument("--chunk-size", type=int, default=20_000, help="runs simulated together (memory bound)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--duration", type=float, default=None,
+                   help="simulated seconds per run (default 30 with certified domains, else 20)")
+    p.add_argument("--chunk-size", type=int, default=2_500,
+                   help="runs simulated together (memory bound; results depend on it, not on the executor)")
+    p.add_argument("--outer-factor", type=float, default=2.0,
+                   help="the box around each region is this many times as wide (default 2; angles capped at pi)")
+    p.add_argument("--no-progress", action="store_true", help="no progress messages on stderr")
+    add_executor_arguments(p)
     return p
 
 
 def run(args) -> int:
+    from sim.certified_regions import certified_campaign, certify_in_process, load_composition
     from sim.montecarlo import MonteCarloOptions, regions_from_directory, run_montecarlo
 
     formation = load_config(args.config)
@@ -51,22 +75,52 @@ def run(args) -> int:
         raise MonteCarloInputError(f"-n {args.runs}: need at least 2 runs per controller")
     if args.seed < 0:
         raise MonteCarloInputError(f"--seed {args.seed}: must be a non-negative integer")
-    if not (args.duration > 0 and math.isfinite(args.duration)):
-        raise MonteCarloInputError(f"--duration {args.duration}: must be a positive number of seconds")
+    palette = {c.name for c in formation.controllers if c.kind in ("SBC", "SSC")}
+    for name in args.controller:
+        if name not in palette:
+            raise MonteCarloInputError(f"--controller {name}: not an SBC/SSC controller of {formation.name}")
+    certified_mode = not (args.certificates or args.default_regions)
+    duration = args.duration if args.duration is not None else (30.0 if certified_mode else 20.0)
+    if not (duration > 0 and math.isfinite(duration)):
+        raise MonteCarloInputError(f"--duration {duration}: must be a positive number of seconds")
+    if not (args.outer_factor >= 1 and math.isfinite(args.outer_factor)):
+        raise MonteCarloInputError(f"--outer-factor {args.outer_factor}: must be a number >= 1")
     if args.chunk_size < 1:
         raise MonteCarloInputError(f"--chunk-size {args.chunk_size}: must be positive")
     if args.plot and Path(args.plot).suffix.lower() not in {".png", ".svg"}:
         raise MonteCarloInputError(f"--plot {args.plot}: the file must end in .png or .svg")
-    regions = {}
+    start = time.perf_counter()
+
+    def progress(msg: str) -> None:
+        if not args.no_progress:
+            sys.stderr.write(f"[{time.perf_counter() - start:6.1f}s] {msg}\n")
+            sys.stderr.flush()
+
+    regions, setups, notes = {}, {}, []
+    timings = {}
     if args.certificates:
         cert_dir = Path(args.certificates)
         if not cert_dir.is_dir():
             raise MonteCarloInputError(f"--certificates {cert_dir}: not a directory")
         regions = regions_from_directory(cert_dir, formation)
-    options = MonteCarloOptions(n_runs=args.runs, seed=args.seed, duration=args.duration,
+    elif certified_mode:
+        if args.composition:
+            certified = load_composition(args.composition, formation)
+        else:
+            progress("certifying domains and goals in-process (give --composition R.json to skip)")
+            certified = certify_in_process(formation, progress)
+            timings["certification"] = time.perf_counter() - start
+        regions, setups, notes = certified_campaign(formation, certified)
+    for note in notes:
+        print(f"note: {note}")
+    options = MonteCarloOptions(n_runs=args.runs, seed=args.seed, duration=duration,
                                 chunk_size=args.chunk_size, controllers=tuple(args.controller),
+                                outer_factor=args.outer_factor,
                                 progress=not args.no_progress)
-    result = run_montecarlo(formation, options, regions)
+    began = time.perf_counter()
+    with executor_from_args(args) as executor:
+        result = run_montecarlo(formation, options, regions, setups, executor)
+    timings["montecarlo"] = time.perf_counter() - began
     for r in result.reports:
         cert = "certified" if r.certified else "uncertified"
         ide, ekf = r.ideal, r.ekf
@@ -75,13 +129,16 @@ def run(args) -> int:
               f"{ide['inside_runs']} inside; outer box reached {_pct(ide['outer_reached'])}")
         print(f"  EKF:   stayed and reached {_pct(ekf['inside_stayed_and_reached'])}; reached "
               f"{_pct(ekf['inside_reached'])}; EKF success {_pct(ekf['ekf_success_rate'])}")
-        print(f"  empirical / region volume = {r.volume_ratio:.3g}")
+        print(f"  empirical / region volume = {r.volume_ratio:.3g}  ({r.seconds:.1f} s on {r.executor})")
         for a in r.alarms[:10]:
             print(f"  SOUNDNESS ALARM: seed {a['seed']} chunk {a['chunk']} index {a['index_in_chunk']} "
                   f"initial state {a['initial_state']} (left region: {a['left_region']}, "
                   f"missed goal: {a['missed_goal']})")
     if args.json:
-        Path(args.json).write_text(json.dumps(result.to_json(), indent=2, default=str) + "\n")
+        data = result.to_json()
+        data["notes"] = notes
+        data["timings"] = timings | {r.controller: r.seconds for r in result.reports}
+        Path(args.json).write_text(json.dumps(data, indent=2, default=str) + "\n")
     if args.plot:
         from sim.plots import plot_montecarlo
 

@@ -60,6 +60,10 @@ class DomainOptions:
         Bisection steps on the domain's output box scale.
     back_off : tuple of float
         Relative margins tried, in order, between the numeric worst case and the claimed level.
+    check_input_limits : bool
+        The certificates are for the unsaturated closed loop. With True, a controller of a robot with
+        ``v_max``/``w_max`` is certified only if its inputs provably stay inside them on the domain;
+        with False (default) the result's reason states that the limits were not checked.
     """
 
     max_e_l_fraction: float = 0.5
@@ -70,6 +74,7 @@ class DomainOptions:
     grid: int = 4_000
     box_steps: int = 10
     back_off: tuple[float, ...] = (1e-3, 1e-2, 5e-2, 0.2)
+    check_input_limits: bool = False
 
 
 @dataclass(frozen=True)
@@ -328,11 +333,19 @@ def certify_sbc(formation: Formation, ctrl: SBC, leader_env: Envelope, options: 
                       None, goal, None, certs)
     certs.insert(0, ("domain", dom_res.certificate))
     domain = Region(float(dom_box.e_l), float(dom_box.e_psi), float(rho_D))
+    note = ""
+    if options.check_input_limits:
+        limits, why = _certify_input_limits(formation.robot(ctrl.robot), m_dom, rho_D)
+        if why:
+            return result(Verdict.INCONCLUSIVE, why, None, goal, None, certs)
+        certs += limits
+    else:
+        note = unchecked_limits_note(formation.robot(ctrl.robot))
     if not need_envelope:
-        return result(Verdict.CERTIFIED, "", domain, goal, None, certs)
+        return result(Verdict.CERTIFIED, note, domain, goal, None, certs)
     env, env_certs, why = _certify_envelope(m_goal, rho_G, options.back_off)
     certs += env_certs
-    reason = "" if env is not None else f"goal envelope not certified: {why}"
+    reason = "; ".join(x for x in (note, "" if env is not None else f"goal envelope not certified: {why}") if x)
     return result(Verdict.CERTIFIED, reason, domain, goal, env, certs)
 
 
@@ -347,6 +360,38 @@ def _joint_leader(formation: Formation, ctrl: SBC, results: dict, envelopes: dic
     if res is None or res.goal is None or palette[0].leader not in envelopes:
         return None
     return palette[0], res, envelopes[palette[0].leader]
+
+
+def unchecked_limits_note(robot) -> str:
+    if robot.v_max is None and robot.w_max is None:
+        return ""
+    return (f"certified for the unsaturated loop: {robot.name}'s input limits (v_max={robot.v_max}, "
+            f"w_max={robot.w_max}) are not checked (use --check-input-limits)")
+
+
+def _certify_input_limits(robot, model: InternalModel, rho: Fraction) -> tuple[list, str]:
+    """Exact ``angle_bound`` claims that the follower's inputs stay inside the robot's limits on the domain.
+
+    The certificates speak of the unsaturated closed loop; where a robot has ``v_max``/``w_max``, they
+    hold for the robot only if its inputs never reach them on the domain. Returns (certificates, reason).
+    """
+    if robot.v_max is None and robot.w_max is None:
+        return [], ""
+    v_poly, w_poly = (model.polynomial(x) for x in model.follower_inputs)
+    checks = []
+    if robot.v_max is not None:
+        checks += [("limit_v_max", v_poly, robot.v_max), ("limit_v_min", -v_poly, robot.v_max)]
+    if robot.w_max is not None:
+        checks += [("limit_w_max", w_poly, robot.w_max), ("limit_w_min", -w_poly, robot.w_max)]
+    certs = []
+    for name, p, bound in checks:
+        r = certify_claim(Claim("angle_bound", model.system, AngleBoundData(p, to_fraction(bound), rho)))
+        if r.verdict is not Verdict.CERTIFIED:
+            which = "speed" if "v_" in name else "turn rate"
+            return [], (f"the domain needs a {which} beyond the robot's limit {bound:g} (the certificates are for "
+                        f"the unsaturated loop): {r.reason[:120]}")
+        certs.append((name, r.certificate))
+    return certs, ""
 
 
 def _union(envs: list[Envelope]) -> Envelope:

@@ -29,6 +29,7 @@ from .domains import (
     _short,
     certify_domain_band,
     scan_band,
+    unchecked_limits_note,
     validity_margin,
 )
 from .geometry import GoalSpec, direction_arc, iv_point, pose_boxes, ssc_point
@@ -91,6 +92,11 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
 
     if mode is None:
         return result(Verdict.INCONCLUSIVE, "no declared mode uses this controller")
+    robot = formation.robot(ctrl.robot)
+    if options.check_input_limits and (robot.v_max is not None or robot.w_max is not None):
+        # the SSC certificates are for the unsaturated loop; bounding its inputs is not built yet
+        return result(Verdict.INCONCLUSIVE, f"{robot.name} has input limits; the SSC certificate is for the "
+                                            "unsaturated loop and its inputs are not bounded yet")
 
     def make(e_l: float):
         arcs = ssc_parameter_arcs(formation, ctrl, mode, goals, e_l)
@@ -165,4 +171,4 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
     certs = [("domain", dom_res.certificate), ("domain_nonsingular", nonsing_dom.certificate)] + certs
     e_l_dom = options.max_e_l_fraction * margin * scale
     domain = Region(e_l_dom, 0.0, float(rho_D))
-    return result(Verdict.CERTIFIED, "", domain, goal, certs)
+    return result(Verdict.CERTIFIED, unchecked_limits_note(robot), domain, goal, certs)

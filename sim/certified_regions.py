@@ -1,0 +1,261 @@
+"""Monte Carlo regions from certified domains and goals (``verify check-composition``).
+
+``verify check-composition`` certifies, for every controller, a **domain** (invariant) and a
+**goal** (attracting) in controller coordinates:
+
+* SBC: :math:`\\{|l - l^d| \\le E_l, |\\psi - \\psi^d| \\le E_\\psi, |e_\\theta| \\le E_\\theta\\}`;
+* SSC: :math:`\\{|l_{ik} - l_{ik}^d| \\le E_l, |l_{jk} - l_{jk}^d| \\le E_l, |e_\\theta| \\le E_\\theta\\}`
+  (:math:`e_\\theta` with respect to the first leader),
+
+with :math:`e_\\theta = \\theta_{leader} - \\theta_{follower}`. Both are boxes in the coordinates the
+Monte Carlo engine samples (:func:`sim.montecarlo.state_names`), so they become
+:class:`sim.montecarlo.BoxRegion` objects. The certificates assume (cascade) that every leader sits
+in its own goal and that the reference robot's inputs satisfy ``v in [V_min, V_max]``,
+``|w| <= W_max`` (``formation.assumptions``): :func:`certified_campaign` turns both assumptions
+into a :class:`sim.montecarlo.ControllerSetup` per controller (leaders drawn in their goals, inputs
+drawn inside the bounds), so that a run that starts in a certified domain and does not reach the
+certified goal is a genuine soundness alarm.
+
+Sources: a ``check-composition --json`` report (:func:`load_composition`) or an in-process
+certification (:func:`certify_in_process`, :func:`sets_from_results`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from hybrid.errors import InputError
+from hybrid.formation import SBC, SSC, Formation
+
+from .montecarlo import BoxRegion, ControllerSetup, ReferenceInputs, state_names
+
+__all__ = ["CompositionFileError", "CertifiedSets", "load_composition", "sets_from_results",
+           "certify_in_process", "domain_region", "goal_region", "widened", "reference_inputs",
+           "certified_campaign"]
+
+
+class CompositionFileError(InputError):
+    """A ``check-composition`` JSON report is unreadable, malformed or does not match the config."""
+
+
+@dataclass(frozen=True)
+class CertifiedSets:
+    """One controller's certified domain and goal half-widths (angles in radians).
+
+    Attributes
+    ----------
+    controller, robot, kind, verdict : str
+        As in the composition report (``verdict`` is ``CERTIFIED``, ``REFUTED`` or ``INCONCLUSIVE``).
+    domain, goal : tuple of float or None
+        ``(e_l, e_psi, e_theta)``: output half-widths and orientation bound; None when not certified.
+    source : str
+        Where the sets come from (a report file or ``in-process certification``).
+    """
+
+    controller: str
+    robot: str
+    kind: str
+    verdict: str
+    domain: tuple[float, float, float] | None
+    goal: tuple[float, float, float] | None
+    source: str
+
+    @property
+    def certified(self) -> bool:
+        """True when the verdict is CERTIFIED and both sets are known."""
+        return self.verdict == "CERTIFIED" and self.domain is not None and self.goal is not None
+
+
+def _sets_of(region_json: dict | None, where: str) -> tuple[float, float, float] | None:
+    if region_json is None:
+        return None
+    try:
+        e_l = float(region_json["e_l"])
+        e_psi = math.radians(float(region_json["e_psi_deg"]))
+        e_theta = math.radians(float(region_json["e_theta_deg"]))
+    except KeyError as exc:
+        raise CompositionFileError(f"{where}: missing key {exc}") from None
+    except (TypeError, ValueError) as exc:
+        raise CompositionFileError(f"{where}: {' '.join(str(exc).split())}") from None
+    if not all(math.isfinite(x) and x >= 0 for x in (e_l, e_psi, e_theta)):
+        raise CompositionFileError(f"{where}: half-widths must be finite and non-negative")
+    return e_l, e_psi, e_theta
+
+
+def load_composition(path: str | Path, formation: Formation | None = None) -> dict[str, CertifiedSets]:
+    """Certified sets of every controller of a ``verify check-composition --json`` report.
+
+    Parameters
+    ----------
+    path : str or Path
+        The JSON report.
+    formation : Formation, optional
+        When given, every controller of the report must exist in it with the same robot and kind.
+
+    Returns
+    -------
+    dict of str to CertifiedSets
+
+    Raises
+    ------
+    CompositionFileError
+        If the file is missing, not JSON, malformed, or does not match ``formation``.
+    """
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise CompositionFileError(f"{path}: file not found") from None
+    except (OSError, ValueError) as exc:
+        raise CompositionFileError(f"{path}: not readable JSON: {' '.join(str(exc).split())}") from None
+    if not isinstance(data, dict) or not isinstance(data.get("controllers"), list):
+        raise CompositionFileError(f"{path}: key 'controllers': missing (not a check-composition report)")
+    out: dict[str, CertifiedSets] = {}
+    for k, entry in enumerate(data["controllers"]):
+        where = f"{path}: controllers[{k}]"
+        if not isinstance(entry, dict):
+            raise CompositionFileError(f"{where}: not an object")
+        try:
+            name, robot, kind, verdict = (str(entry[key]) for key in ("name", "robot", "kind", "verdict"))
+        except KeyError as exc:
+            raise CompositionFileError(f"{where}: missing key {exc}") from None
+        if formation is not None:
+            try:
+                ctrl = formation.controller(name)
+            except KeyError:
+                raise CompositionFileError(f"{where}: no controller '{name}' in {formation.name} "
+                                           f"(report made for another config?)") from None
+            if ctrl.robot != robot or ctrl.kind != kind:
+                raise CompositionFileError(f"{where}: '{name}' is {kind} of {robot} in the report but {ctrl.kind} "
+                                           f"of {ctrl.robot} in {formation.name}")
+        out[name] = CertifiedSets(name, robot, kind, verdict, _sets_of(entry.get("domain"), f"{where}.domain"),
+                                  _sets_of(entry.get("goal"), f"{where}.goal"), str(path))
+    return out
+
+
+def sets_from_results(results: dict, source: str = "in-process certification") -> dict[str, CertifiedSets]:
+    """Certified sets from :func:`verify.formation.domains.certify_controllers` results."""
+    out = {}
+    for name, r in results.items():
+        def triple(region):
+            return None if region is None else (float(region.e_l), float(region.e_psi), float(region.e_theta_bound))
+
+        out[name] = CertifiedSets(name, r.robot, r.kind, r.verdict.name, triple(r.domain), triple(r.goal), source)
+    return out
+
+
+def certify_in_process(formation: Formation, progress: Callable[[str], None] | None = None
+                       ) -> dict[str, CertifiedSets]:
+    """Certify every controller's domain and goal now (about a minute for the three-robot example)."""
+    from verify.formation.domains import certify_controllers
+
+    return sets_from_results(certify_controllers(formation, progress=progress))
+
+
+def _box(formation: Formation, ctrl, half: tuple[float, float, float], certified: bool, source: str) -> BoxRegion:
+    e_l, e_psi, e_theta = half
+    e_theta = min(e_theta, math.pi)
+    if isinstance(ctrl, SBC):
+        lo = (max(ctrl.l_d - e_l, 0.0), ctrl.psi_d - e_psi, -e_theta)
+        hi = (ctrl.l_d + e_l, ctrl.psi_d + e_psi, e_theta)
+    elif isinstance(ctrl, SSC):
+        lo = (max(ctrl.l_d[0] - e_l, 0.0), max(ctrl.l_d[1] - e_l, 0.0), -e_theta)
+        hi = (ctrl.l_d[0] + e_l, ctrl.l_d[1] + e_l, e_theta)
+    else:
+        raise InputError(f"controller '{ctrl.name}' ({ctrl.kind}) has no Monte Carlo region (SBC/SSC only)")
+    return BoxRegion(state_names(ctrl), lo, hi, certified, source)
+
+
+def domain_region(formation: Formation, sets: CertifiedSets) -> BoxRegion:
+    """The certified domain of ``sets.controller`` as a box in its sampled coordinates."""
+    if sets.domain is None:
+        raise InputError(f"controller '{sets.controller}': no certified domain ({sets.verdict})")
+    return _box(formation, formation.controller(sets.controller), sets.domain, sets.certified,
+                f"certified domain ({sets.source})")
+
+
+def goal_region(formation: Formation, sets: CertifiedSets) -> BoxRegion:
+    """The certified goal of ``sets.controller`` as a box in its sampled coordinates."""
+    if sets.goal is None:
+        raise InputError(f"controller '{sets.controller}': no certified goal ({sets.verdict})")
+    return _box(formation, formation.controller(sets.controller), sets.goal, sets.certified,
+                f"certified goal ({sets.source})")
+
+
+def widened(region: BoxRegion, factor: float, variable: str = "e_theta", certified: bool = True) -> BoxRegion:
+    """``region`` with ``variable``'s half-width times ``factor`` (angles capped at pi), marked ``certified``.
+
+    For testing the alarms: a deliberately wrong "certified" region must be refuted.
+    """
+    k = region.names.index(variable)
+    lo, hi = list(region.lower), list(region.upper)
+    mid, half = (lo[k] + hi[k]) / 2, (hi[k] - lo[k]) / 2 * factor
+    if variable in ("psi", "e_theta"):
+        half = min(half, math.pi)
+    lo[k], hi[k] = mid - half, mid + half
+    return BoxRegion(region.names, tuple(lo), tuple(hi), certified, f"{factor:g} x {variable} of {region.source}")
+
+
+def reference_inputs(formation: Formation, **kwargs) -> ReferenceInputs:
+    """The reference input bounds the certificates assume (``formation.assumptions``)."""
+    a = formation.assumptions
+    return ReferenceInputs(a.V_min, a.V_max, a.W_max, **kwargs)
+
+
+def _leader_chain(formation: Formation, ctrl) -> list[str]:
+    """Controllers (desired mode) of ``ctrl``'s transitive leaders that are followers, leaders first."""
+    desired = dict(formation.mode(formation.desired_mode).assignment)
+    chain: list[str] = []
+
+    def visit(robot: str, seen: frozenset):
+        if robot == formation.reference.robot or robot in seen or robot not in desired:
+            return
+        cname = desired[robot]
+        for ld in formation.controller(cname).leaders:
+            visit(ld, seen | {robot})
+        if cname not in chain:
+            chain.append(cname)
+
+    for ld in ctrl.leaders:
+        visit(ld, frozenset({ctrl.robot}))
+    return chain
+
+
+def certified_campaign(formation: Formation, certified: dict[str, CertifiedSets],
+                       reference: ReferenceInputs | None = None
+                       ) -> tuple[dict[str, BoxRegion], dict[str, ControllerSetup], list[str]]:
+    """Regions, setups and notes for :func:`sim.montecarlo.run_montecarlo` from certified sets.
+
+    Every SBC/SSC controller with a certified domain and goal gets its domain as the (certified)
+    region and a setup: its goal, each follower-leader's goal (the leader's desired-mode controller;
+    a leader without a certified goal stays at its desired place, with a note) and the reference
+    input bounds (default :func:`reference_inputs`). Controllers without certified sets get no
+    region (the engine then uses an uncertified default box) and a note.
+    """
+    reference = reference if reference is not None else reference_inputs(formation)
+    regions: dict[str, BoxRegion] = {}
+    setups: dict[str, ControllerSetup] = {}
+    notes: list[str] = []
+    for ctrl in formation.controllers:
+        if not isinstance(ctrl, SBC | SSC):
+            continue
+        sets = certified.get(ctrl.name)
+        if sets is None or not sets.certified:
+            why = "not in the composition report" if sets is None else f"{sets.verdict}, no certified domain/goal"
+            notes.append(f"{ctrl.name}: {why}; default box, no alarms")
+            continue
+        leaders = []
+        for cname in _leader_chain(formation, ctrl):
+            lsets = certified.get(cname)
+            if lsets is None or not lsets.certified:
+                notes.append(f"{ctrl.name}: leader controller {cname} has no certified goal; its robot starts at "
+                             f"its desired place")
+                continue
+            leaders.append((cname, goal_region(formation, lsets)))
+        regions[ctrl.name] = domain_region(formation, sets)
+        setups[ctrl.name] = ControllerSetup(goal_region(formation, sets), tuple(leaders), reference)
+    return regions, setups, notes
