@@ -184,6 +184,6 @@ def test_input_limits_are_enforced_when_asked(three):
     """The certificates are for the unsaturated loop: with limits checked, a 4 rad/s robot is not certified."""
     strict = replace(FAST, check_input_limits=True)
     res = certify_sbc(three, three.controller("SB12"), reference_envelope(three), strict)
-    assert res.verdict is Verdict.INCONCLUSIVE and "turn rate" in res.reason
+    assert res.verdict is Verdict.INCONCLUSIVE and "limit" in res.reason
     loose = certify_sbc(three, three.controller("SB12"), reference_envelope(three), FAST)
     assert loose.verdict is Verdict.CERTIFIED and "not checked" in loose.reason

@@ -252,10 +252,33 @@ def certify_domain_band(model: InternalModel, e_required: float, back_off) -> tu
     return last, None
 
 
+def inputs_within(model: InternalModel, e_max: float, robot, grid: int = 400) -> bool:
+    """Numeric vertex scan: do the follower's |v|, |w| stay inside the robot's limits for |e| <= e_max?"""
+    if robot is None or (robot.v_max is None and robot.w_max is None):
+        return True
+    import sympy as sp
+
+    from .internal import E
+
+    syms = [E] + [sp.Symbol(p, real=True) for p in model.parameters]
+    es = np.linspace(-e_max, e_max, grid)
+    verts = np.array([[float(x) for x in v] for v in vertices(model.box)])
+    cols = [verts[:, k][None, :] for k in range(verts.shape[1])]
+    for expr, limit in zip(model.follower_inputs, (robot.v_max, robot.w_max), strict=True):
+        if limit is None:
+            continue
+        f = sp.lambdify(syms, expr, "numpy")
+        vals = np.broadcast_to(f(es[:, None], *cols), (len(es), len(verts)))
+        if np.abs(vals).max() > limit:
+            return False
+    return True
+
+
 def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required: float,
-                       steps: int, grid: int):
+                       steps: int, grid: int, robot=None):
     """Bisect the scale of the output box so the scan still shows decrease out to ``e_required``.
 
+    With ``robot`` given, the box must also keep the follower's inputs inside the robot's limits.
     Returns ``(scale, box, model, scan)`` for the largest scale found, or None.
     """
     best = None
@@ -266,7 +289,7 @@ def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required:
         model = make_model(box)
         scan = scan_band(model, min(grid, 1000))  # coarse: the exact check decides afterwards
         inside = e_required * (1 - 1.5 * DOMAIN_BAND) > scan.inner and scan.outer > e_required * (1 + DOMAIN_BAND)
-        if scan.ok and inside:
+        if scan.ok and inside and inputs_within(model, e_required, robot):
             best = (scale, box, model, scan)
             if step == 0:
                 break
@@ -321,10 +344,13 @@ def certify_sbc(formation: Formation, ctrl: SBC, leader_env: Envelope, options: 
     margin = validity_margin(formation, ctrl.l_d, d)
     found = largest_domain_box(lambda box: sbc_model(ctrl, d, leader_env, box, law_w, law_v),
                                options.max_e_l_fraction * margin, options.max_e_psi, e_required,
-                               options.box_steps, options.grid)
+                               options.box_steps, options.grid,
+                               formation.robot(ctrl.robot) if options.check_input_limits else None)
     if found is None:
-        return result(Verdict.INCONCLUSIVE, "no output box keeps the orientation band out to c1*pi", None, goal,
-                      None, certs)
+        why = "no output box keeps the orientation band out to c1*pi"
+        if options.check_input_limits:
+            why += " with the follower's inputs inside the robot's limits"
+        return result(Verdict.INCONCLUSIVE, why, None, goal, None, certs)
     _, dom_box, m_dom, scan_dom = found
     scans["domain"] = scan_dom
     dom_res, rho_D = certify_domain_band(m_dom, e_required, options.back_off)
