@@ -172,7 +172,7 @@ def _binomial_poly(i: int, j: int, n: int) -> list[int]:
 class _HalfAngleForm:
     """``(1+t^2)^N p(2t/(1+t^2), (1-t^2)/(1+t^2), params)`` split by parameter monomial, exactly.
 
-    ``at(vertex)`` gives the univariate polynomial (ascending Fractions) at a parameter vertex.
+    ``all_vertices(box)`` gives the univariate polynomial at every vertex of the parameter box.
     """
 
     def __init__(self, p: Polynomial, s_name: str, c_name: str, parameters):
@@ -194,19 +194,6 @@ class _HalfAngleForm:
             for k, c in enumerate(cache[key]):
                 if c:
                     acc[k] += coeff * c
-
-    def at(self, vertex) -> list[Fraction]:
-        total = [Fraction(0)] * (2 * self.n + 1)
-        for pm, coeffs in self.parts.items():
-            w = Fraction(1)
-            for x, e in zip(vertex, pm, strict=True):
-                if e:
-                    w *= x**e
-            if w:
-                for k, c in enumerate(coeffs):
-                    if c:
-                        total[k] += w * c
-        return total
 
     def all_vertices(self, box):
         """``(vertex, integer coefficients)`` for every vertex of ``box``, each a positive multiple of ``at``.

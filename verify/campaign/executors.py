@@ -105,35 +105,22 @@ def _execute_chunk(fn: TaskFunction, chunk: Chunk, payload: Any, catch_interrupt
     Top level so that worker processes and Dask can import it by name.
     """
     began = time.perf_counter()
+
+    def failed(exc: BaseException, interrupted: bool = False) -> ChunkOutcome:
+        return ChunkOutcome(index=chunk.index, ok=False, value=None, error_type=type(exc).__name__, message=str(exc),
+                            traceback=traceback.format_exc(), seconds=time.perf_counter() - began,
+                            worker=_worker_name(), interrupted=interrupted)
+
     try:
         value = fn(chunk, payload)
     except Exception as exc:
-        return ChunkOutcome(
-            index=chunk.index,
-            ok=False,
-            value=None,
-            error_type=type(exc).__name__,
-            message=str(exc),
-            traceback=traceback.format_exc(),
-            seconds=time.perf_counter() - began,
-            worker=_worker_name(),
-        )
+        return failed(exc)
     except KeyboardInterrupt as exc:
         if not catch_interrupt:
             raise
         # In a worker a KeyboardInterrupt can only come from the task itself (workers ignore SIGINT);
         # hand it to the engine so it stops the campaign as it would in-process.
-        return ChunkOutcome(
-            index=chunk.index,
-            ok=False,
-            value=None,
-            error_type=type(exc).__name__,
-            message=str(exc),
-            traceback=traceback.format_exc(),
-            seconds=time.perf_counter() - began,
-            worker=_worker_name(),
-            interrupted=True,
-        )
+        return failed(exc, interrupted=True)
     return ChunkOutcome(
         index=chunk.index,
         ok=True,
