@@ -6,7 +6,10 @@ description: "Fig. 8: separation-bearing control behind a leader on a circle, wi
 seed: 8
 robots:
   - {name: R1, pose: [0.0, 0.0, 0.0], d: 0.1}
-  - {name: R2, pose: [-0.8, -0.2, 0.0], d: 0.1, v_max: 1.0, w_max: 3.0}
+  # w_max 5 rad/s (was 3): behind its leader the follower turns with the lever l cos(gamma)/d = 6, and with
+  # 3 rad/s no domain containing SB12C's goal (|e| <= 36.5 deg) keeps its inputs unsaturated
+  # (`verify check-composition` then reports SB12 INCONCLUSIVE; the Fig. 8 run is the same with either).
+  - {name: R2, pose: [-0.8, -0.2, 0.0], d: 0.1, v_max: 1.0, w_max: 5.0}
 reference:
   robot: R1
   circle: {speed: 0.25, radius: 1.5, direction: ccw}

@@ -19,8 +19,11 @@ description: "Fig. 6: three robots switch from SB13C to S13S23C and avoid an obs
 seed: 1
 robots:
   - {name: R1, pose: [0.0, 0.0, 30.0], d: 0.1}
-  - {name: R2, pose: [1.5, 0.0, 0.0], d: 0.1, v_max: 2.0, w_max: 4.0}
-  - {name: R3, pose: [0.2, 2.0, 30.0], d: 0.1, v_max: 2.0, w_max: 4.0}
+  # w_max 8 rad/s (was 4): the certificates hold for the saturated robots (inputs proved inside the limits on
+  # every domain). With 4 rad/s the domains shrink to 18-28 deg and SB23C's cannot contain its own goal; above
+  # ~10 rad/s the 30 Hz sampled loop of the simulation chatters or loses R3 (sampling is not in the model).
+  - {name: R2, pose: [1.5, 0.0, 0.0], d: 0.1, v_max: 2.0, w_max: 8.0}
+  - {name: R3, pose: [0.2, 2.0, 30.0], d: 0.1, v_max: 2.0, w_max: 8.0}
 reference:
   robot: R1
   v: "0.5"

@@ -238,6 +238,33 @@ class _HalfAngleForm:
         yield from rec(0, start, [])
 
 
+def positive_by_descartes(coeffs: list[int], lo: Fraction, hi: Fraction) -> bool:
+    r"""True only if the integer polynomial (ascending ``coeffs``) is > 0 on the closed ``[lo, hi]``.
+
+    Descartes' rule of signs after the Moebius map :math:`t = (lo + hi\,u)/(1 + u)`, :math:`u \in [0, \infty]`:
+    :math:`q(u) = (1+u)^n p(t)` with no negative coefficient, :math:`q(0) = p(lo) > 0` and
+    :math:`[u^n] q = p(hi) > 0` is positive on the whole interval. An exact, cheap sufficient test (python-flint
+    integer polynomials); False means "not shown", and the caller falls back to exact root counting.
+    """
+    import flint
+
+    n = len(coeffs) - 1
+    if n < 0:
+        return False
+    den = lo.denominator * hi.denominator
+    left = flint.fmpz_poly([lo.numerator * hi.denominator, hi.numerator * lo.denominator])  # D (lo + hi u)
+    right = flint.fmpz_poly([den, den])  # D (1 + u)
+    powers = [flint.fmpz_poly([1])]
+    for _ in range(n):
+        powers.append(powers[-1] * right)
+    acc = flint.fmpz_poly([coeffs[n]])
+    for k in range(n - 1, -1, -1):
+        acc = acc * left + coeffs[k] * powers[n - k]
+    q = [int(c) for c in acc.coeffs()]
+    q += [0] * (n + 1 - len(q))
+    return q[0] > 0 and q[n] > 0 and all(c >= 0 for c in q)
+
+
 def _positive_on_band(coeffs: list[Fraction], lo2: Fraction, hi2: Fraction) -> str | None:
     """None when the polynomial (ascending rational coefficients) is > 0 wherever lo2 <= t^2 <= hi2."""
     import math as _math
@@ -271,7 +298,10 @@ def _positive_on_band(coeffs: list[Fraction], lo2: Fraction, hi2: Fraction) -> s
         return r if r * r >= q else r + Fraction(1, 10**12)
 
     a, b = sqrt_down(lo2), sqrt_up(hi2)
+    ascending = [int(c * den) for c in coeffs]
     for lo, hi in ((a, b), (-b, -a)):
+        if positive_by_descartes(ascending, lo, hi):
+            continue
         roots = dup_count_real_roots(ints, ZZ, QQ(lo.numerator, lo.denominator), QQ(hi.numerator, hi.denominator))
         if roots:
             return f"{roots} real root(s) for t in [{lo}, {hi}]"

@@ -14,21 +14,29 @@ as on the real robots. The reference robot's inputs ``v(t), w(t)`` are evaluated
 Inputs are saturated to ``v_max, w_max``; a held robot (``simulation.disturbances``) has ``v = w = 0``.
 
 A copy whose state or estimates become NaN/inf is frozen at its last finite state and flagged.
+
+Speed (``benchmarks/bench_sim.py``): poses are stored ``(robot, component, copy)`` so that every
+per-robot column is contiguous over copies; the EKF bank is pair-major; the EKF and the held-input RK4
+(the EKF loop) run in place on cache-sized blocks of copies (``SimulationOptions.block_size``,
+optionally on ``threads``) with preallocated temporaries. All of it performs the same floating-point
+operations in the same order as the plain array code, so results are bit-identical for every block
+size and thread count.
 """
 
 from __future__ import annotations
 
 import platform
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from hybrid.formation import SBC, SSC, AutonNavig, Formation, SDoC, _toposort
+from hybrid.formation import SBC, SSC, AutonNavig, CircleObstacle, Formation, SDoC, _toposort
 
 from . import ekf as ekf_mod
 from .controllers import auton_navig_law, relative_geometry, sbc_law, sdoc_law, ssc_law, wrap_angle
-from .obstacles import nearest_obstacle
+from .obstacles import nearest_obstacle, obstacle_distance
 from .sensors import observe_pairs
 from .supervisor import ChatterEvent, SingularityEvent, Supervisor, SupervisorOptions, SwitchEvent
 
@@ -44,6 +52,11 @@ def versions() -> dict[str, str]:
     except Exception:  # pragma: no cover - source tree without metadata
         formcert = "unknown"
     return {"formcert": formcert, "numpy": np.__version__, "python": platform.python_version()}
+
+
+# copies per block of the EKF and RK4 loops: large enough that numpy's per-call cost is small against the
+# work of a call, small enough that the block's temporaries stay in cache (best measured by bench_sim.py)
+_DEFAULT_BLOCK = 4096
 
 
 @dataclass(frozen=True)
@@ -63,6 +76,8 @@ class SimulationOptions:
     record: bool = True
     integrator: str = "rk4"  # or "solve_ivp": scipy RK45 per copy (the reference loop of the benchmark)
     fixed_controllers: tuple[tuple[str, str], ...] = ()
+    block_size: int | None = None  # copies per cache block of the hot loops (None: _DEFAULT_BLOCK); same results
+    threads: int = 1  # threads sharing the blocks of the EKF and RK4 loops; same results
     supervisor: SupervisorOptions = field(default_factory=SupervisorOptions)
     ekf_options: ekf_mod.EKFOptions = field(default_factory=ekf_mod.EKFOptions)
 
@@ -199,7 +214,7 @@ def _controls(plan: _Plan, t, poses, active, est, opts: SupervisorOptions, repor
                 l, psi, gamma, e = relative_geometry(poses[:, i], poses[:, j], plan.d[j])
                 cache[p] = (l, psi, gamma, e, v[:, i], w[:, i])
             else:
-                cache[p] = tuple(a[:, p] for a in est)
+                cache[p] = tuple(a[p] for a in est)  # (P, N): contiguous rows
         return cache[p]
 
     damp = (opts.damp_below, opts.damping)
@@ -257,15 +272,18 @@ def _controls(plan: _Plan, t, poses, active, est, opts: SupervisorOptions, repor
                 kind = ""
             else:  # pragma: no cover
                 raise TypeError(ctrl)
-            vj = np.where(mask, vc, vj)
-            wj = np.where(mask, wc, wj)
+            if mask.all():  # the usual case: one controller for every copy
+                vj, wj = np.asarray(vc, dtype=float), np.asarray(wc, dtype=float)
+            else:
+                vj = np.where(mask, vc, vj)
+                wj = np.where(mask, wc, wj)
             if report is not None and kind:
                 report.append((f, ctrl.name, kind, det, mask))
         if held[j]:
             vj = np.zeros(N)
             wj = np.zeros(N)
-        v[:, j] = np.clip(vj, -plan.v_max[j], plan.v_max[j])
-        w[:, j] = np.clip(wj, -plan.w_max[j], plan.w_max[j])
+        v[:, j] = np.clip(vj, -plan.v_max[j], plan.v_max[j]) if np.isfinite(plan.v_max[j]) else vj
+        w[:, j] = np.clip(wj, -plan.w_max[j], plan.w_max[j]) if np.isfinite(plan.w_max[j]) else wj
     return v, w
 
 
@@ -284,6 +302,29 @@ def _controlled_points(poses, d, trig=None):
     out[..., 0] = poses[..., 0] + d * c
     out[..., 1] = poses[..., 1] + d * s
     return out
+
+
+def _obstacle_clearance(obstacles, poses, d, trig):
+    """``nearest_obstacle(obstacles, _controlled_points(poses, d, trig))[0]``, (N, R), without the tangents.
+
+    The guards need only the distance: circles are done here with the same arithmetic (``hypot`` of
+    ``P - centre``, minus the radius), polygons by :func:`sim.obstacles.obstacle_distance`.
+    """
+    c, s = trig
+    px = poses[..., 0] + d * c
+    py = poses[..., 1] + d * s
+    best = np.full(px.shape, np.inf)
+    pts = None
+    for ob in obstacles:
+        if isinstance(ob, CircleObstacle):
+            delta = np.hypot(px - ob.center[0], py - ob.center[1])
+            delta -= ob.radius
+        else:
+            if pts is None:
+                pts = np.stack([px, py], axis=-1)
+            delta = obstacle_distance(ob, pts)[0]
+        best = np.where(delta < best, delta, best)
+    return best
 
 
 def _pair_truth(plan: _Plan, poses, v, w):
@@ -318,7 +359,7 @@ def _integrate(plan: _Plan, t, poses, h, substeps, v, w, active, held_controls: 
     """
     ref = plan.ref
     held_ref = plan.held(t)[ref]
-    new = poses.copy()
+    new = poses.copy(order="K")
     if trig is None:
         trig = (np.cos(poses[..., 2]), np.sin(poses[..., 2]))
     c0, s0 = trig
@@ -356,6 +397,187 @@ def _integrate(plan: _Plan, t, poses, h, substeps, v, w, active, held_controls: 
         new = new + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         c0, s0 = _rotate(c0, s0, new[..., 2] - th0, checked=small)
     return new, (c0, s0)
+
+
+class _HeldRK4:
+    """:func:`_integrate` with ``held_controls`` (the EKF loop), block by block, in place, same arithmetic.
+
+    The state is held as ``(robot, component, copy)`` rows so that every operation runs over a long
+    contiguous copy axis, all robots at once, with preallocated temporaries of ``block`` copies (cache
+    sized). With held follower inputs, stages 2 and 3 of a follower have the same heading, so only the
+    reference robot's row of stage 3 is computed. Results are those of :func:`_integrate`.
+    """
+
+    _NAMES = ("th0", "vv", "ww", "kt1", "kt2", "kt4", "k1x", "k1y", "k2x", "k2y", "k3x", "k3y", "k4x", "k4y",
+              "c", "s", "d", "d2", "ts", "tc", "tmp", "th")
+
+    def __init__(self, R: int, block: int, pool=None, threads: int = 1):
+        self.R, self.block = R, int(block)
+        self.pool, self.threads = pool, max(int(threads), 1)
+        self._ws = [np.empty((len(self._NAMES), R, self.block)) for _ in range(self.threads)]
+
+    def __call__(self, plan: _Plan, t, poses, h, substeps, v, w, trig):
+        N = poses.shape[0]
+        ref = plan.ref
+        held_ref = plan.held(t)[ref]
+        X = poses.transpose(1, 2, 0).copy()  # (R, 3, N), a plain copy when poses are stored that way
+        c = trig[0].T.copy()  # (R, N); never the caller's arrays: those are updated in place
+        s = trig[1].T.copy()
+        vT = np.ascontiguousarray(v.T)
+        wT = np.ascontiguousarray(w.T)
+        ref_in = []
+        for sub in range(substeps):
+            t0 = t + sub * h
+            inputs = []
+            for tt in (t0, t0 + h / 2, t0 + h):
+                vr, wr = (0.0, 0.0) if held_ref else _reference_inputs(plan, tt)
+                inputs.append((float(np.clip(vr, -plan.v_max[ref], plan.v_max[ref])),
+                               float(np.clip(wr, -plan.w_max[ref], plan.w_max[ref]))))
+            ref_in.append(inputs)
+        B = self.block
+
+        def part(k):
+            lo, hi = k * N // self.threads, (k + 1) * N // self.threads
+            for b0 in range(lo, hi, B):
+                b1 = min(b0 + B, hi)
+                sl = slice(b0, b1)
+                self._block(X[:, :, sl], c[:, sl], s[:, sl], vT[:, sl], wT[:, sl], ref, ref_in, h, b1 - b0,
+                            self._ws[k])
+
+        if self.pool is None or self.threads == 1:
+            part(0)
+        else:
+            list(self.pool.map(part, range(self.threads)))
+        return X.transpose(2, 0, 1), (c.T, s.T)
+
+    def _block(self, X, c, s, v, w, ref, ref_in, h, n, work):
+        mul, add = np.multiply, np.add
+        W = dict(zip(self._NAMES, work[:, :, :n], strict=True))
+        th0, vv, ww, kt1, kt2, kt4 = (W[k] for k in ("th0", "vv", "ww", "kt1", "kt2", "kt4"))
+        k1x, k1y, k2x, k2y, k3x, k3y, k4x, k4y = (W[k] for k in ("k1x", "k1y", "k2x", "k2y", "k3x", "k3y", "k4x",
+                                                                 "k4y"))
+        cc, ss, th = W["c"], W["s"], W["th"]
+        R = self.R
+        if R > 1:
+            others = [r for r in range(R) if r != ref]
+            w_follow = float(np.abs(w[others]).max()) if n else 0.0
+        else:
+            w_follow = 0.0
+        vv[...] = v
+        ww[...] = w
+        x, y, theta = X[:, 0], X[:, 1], X[:, 2]
+        for inputs in ref_in:
+            small = h * (w_follow + max(abs(q[1]) for q in inputs)) < 0.5
+            th0[...] = theta
+            (v1, w1), (v2, w2), (v4, w4) = inputs
+            # stage 1: heading theta0 (delta = 0: the rotation is the identity)
+            vv[ref] = v1
+            mul(vv, c, out=k1x)
+            mul(vv, s, out=k1y)
+            kt1[...] = ww
+            kt1[ref] = w1
+            # stage 2: theta0 + h/2 k1
+            vv[ref] = v2
+            mul(kt1, h / 2, out=th)
+            add(th0, th, out=th)
+            self._rotate(c, s, th, th0, cc, ss, small, W)
+            mul(vv, cc, out=k2x)
+            mul(vv, ss, out=k2y)
+            kt2[...] = ww
+            kt2[ref] = w2
+            # stage 3: theta0 + h/2 k2; equal to stage 2 except on the reference robot's row
+            k3x[...] = k2x
+            k3y[...] = k2y
+            r_ = slice(ref, ref + 1)
+            Wr = {k: a[r_] for k, a in W.items()}
+            mul(kt2[r_], h / 2, out=th[r_])
+            add(th0[r_], th[r_], out=th[r_])
+            self._rotate(c[r_], s[r_], th[r_], th0[r_], cc[r_], ss[r_], small, Wr)
+            mul(vv[r_], cc[r_], out=k3x[r_])
+            mul(vv[r_], ss[r_], out=k3y[r_])
+            # stage 4: theta0 + h k3 (k3's heading rate is k2's)
+            vv[ref] = v4
+            mul(kt2, h, out=th)
+            add(th0, th, out=th)
+            self._rotate(c, s, th, th0, cc, ss, small, W)
+            mul(vv, cc, out=k4x)
+            mul(vv, ss, out=k4y)
+            kt4[...] = ww
+            kt4[ref] = w4
+            # new = new + h/6 (k1 + 2 k2 + 2 k3 + k4)
+            for out, a1, a2, a3, a4 in ((x, k1x, k2x, k3x, k4x), (y, k1y, k2y, k3y, k4y), (theta, kt1, kt2, kt2, kt4)):
+                tmp = W["tmp"]
+                mul(a2, 2, out=tmp)
+                add(a1, tmp, out=tmp)
+                mul(a3, 2, out=th)
+                add(tmp, th, out=tmp)
+                add(tmp, a4, out=tmp)
+                mul(tmp, h / 6, out=tmp)
+                add(out, tmp, out=out)
+            self._rotate(c, s, theta, th0, cc, ss, small, W)
+            c[...] = cc
+            s[...] = ss
+
+    @staticmethod
+    def _rotate(c0, s0, theta, theta0, out_c, out_s, checked, W):
+        """:func:`_rotate` of ``delta = theta - theta0`` into ``out_c, out_s``."""
+        mul, add, sub = np.multiply, np.add, np.subtract
+        d, d2, ts, tc = W["d"], W["d2"], W["ts"], W["tc"]
+        sub(theta, theta0, out=d)
+        if not checked and not np.all(np.abs(d) < 0.5):
+            th = np.arctan2(s0, c0) + d
+            np.cos(th, out=out_c)
+            np.sin(th, out=out_s)
+            return
+        mul(d, d, out=d2)
+        np.divide(d2, 362880, out=ts)
+        sub(1 / 5040, ts, out=ts)
+        mul(d2, ts, out=ts)
+        sub(1 / 120, ts, out=ts)
+        mul(d2, ts, out=ts)
+        sub(1 / 6, ts, out=ts)
+        mul(d2, ts, out=ts)
+        sub(1.0, ts, out=ts)
+        mul(d, ts, out=ts)  # sin(delta)
+        np.divide(d2, 3628800, out=tc)
+        sub(1 / 40320, tc, out=tc)
+        mul(d2, tc, out=tc)
+        sub(1 / 720, tc, out=tc)
+        mul(d2, tc, out=tc)
+        sub(1 / 24, tc, out=tc)
+        mul(d2, tc, out=tc)
+        sub(0.5, tc, out=tc)
+        mul(d2, tc, out=tc)
+        sub(1.0, tc, out=tc)  # cos(delta)
+        mul(c0, tc, out=out_c)
+        mul(s0, ts, out=d)
+        sub(out_c, d, out=out_c)
+        mul(s0, tc, out=out_s)
+        mul(c0, ts, out=d)
+        add(out_s, d, out=out_s)
+
+
+class _ThreadedBank:
+    """:meth:`sim.ekf.ComponentWork.step` on ``threads`` contiguous parts of the bank (same results)."""
+
+    def __init__(self, M: int, block: int, pool=None, threads: int = 1):
+        self.M, self.pool, self.threads = M, pool, max(int(threads), 1)
+        self.works = [ekf_mod.ComponentWork(block) for _ in range(self.threads)]
+
+    def step(self, X, Pc, v_j, w_j, d, dt, q_diag, z_range, z_bearing, valid, range_var, bearing_var, forward,
+             outputs, totals):
+        if self.pool is None or self.threads == 1:
+            self.works[0].step(X, Pc, v_j, w_j, d, dt, q_diag, z_range, z_bearing, valid, range_var, bearing_var,
+                               forward=forward, outputs=outputs, totals=totals)
+            return
+
+        def part(k):
+            s = slice(k * self.M // self.threads, (k + 1) * self.M // self.threads)
+            self.works[k].step(X[:, s], Pc[:, s], v_j[s], w_j[s], d[s], dt, q_diag, z_range[s], z_bearing[s],
+                               valid[s], range_var, bearing_var, forward=forward, outputs=outputs[:, s],
+                               totals=totals[s])
+
+        list(self.pool.map(part, range(self.threads)))
 
 
 def _integrate_scipy(plan: _Plan, t, poses, dt, v, w, active, held_controls: bool, sopts, rtol=1e-8,
@@ -434,6 +656,9 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
         poses = initial_poses(formation, options.n_copies)
     else:
         poses = np.array(poses0, dtype=float)
+    # poses are stored (robot, component, copy) and viewed (copy, robot, component): every poses[:, r, k]
+    # the per-robot code reads is contiguous over copies (the values, and so the results, are the same)
+    poses = np.ascontiguousarray(poses.transpose(1, 2, 0)).transpose(2, 0, 1)
     N = poses.shape[0]
     R, F, P = plan.R, len(plan.followers), len(plan.pairs)
     sensors = formation.sensors
@@ -462,10 +687,18 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
     Q = ekf_mod.process_noise(eopts, dt)
     Rm = ekf_mod.measurement_noise(eopts, sensors.range_noise, sensors.bearing_noise)
     v_prior = 0.5 * (formation.assumptions.V_min + formation.assumptions.V_max)
-    d_pair = np.tile(plan.d[plan.pair_follower], N)
+    # the filter bank is pair-major (filter p * N + n): a pair's estimates are contiguous rows
+    d_pair = np.repeat(plan.d[plan.pair_follower], N)
+    est_buf = np.empty((4, N * P)) if P else None
+    ekf_totals = np.empty(N * P) if P else None
     q_diag = np.diag(Q).copy()
     X_est = P_est = None
     prev_vw = None
+    block = options.block_size or _DEFAULT_BLOCK
+    threads = max(int(options.threads or 1), 1)
+    pool = ThreadPoolExecutor(threads) if threads > 1 else None  # numpy releases the GIL in its loops
+    ekf_bank = _ThreadedBank(N * P, min(block * max(P, 1), N * max(P, 1)), pool, threads) if use_ekf else None
+    held_rk4 = _HeldRK4(R, min(block, N), pool, threads) if use_ekf else None
 
     rec = options.record
     poses_h = np.empty((n_steps + 1, N, R, 3)) if rec else None
@@ -502,9 +735,11 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
         for name, k_pair in guard_pair.items():
             values[name] = last_range[:, k_pair]
         if obstacles:
-            pts = _controlled_points(poses, plan.d, trig)
-            delta, _, _ = nearest_obstacle(obstacles, pts)
-            min_clear = np.minimum(min_clear, np.where(frozen[:, None], np.inf, delta))
+            delta = _obstacle_clearance(obstacles, poses, plan.d, trig)
+            if frozen.any():
+                min_clear = np.minimum(min_clear, np.where(frozen[:, None], np.inf, delta))
+            else:
+                np.minimum(min_clear, delta, out=min_clear)
             if needed_delta:
                 delta_meas = delta + sensors.range_noise * rng.standard_normal(delta.shape)
                 for name in needed_delta:
@@ -517,22 +752,23 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
         est_out = None
         x_est = None
         if use_ekf:
-            z_r = reading.range[:, :P].ravel()  # the first P sensed pairs are the EKF pairs, in order
-            z_b = reading.bearing[:, :P].ravel()
-            valid = reading.detected[:, :P].ravel()
+            z_r = reading.range[:, :P].T.ravel()  # the first P sensed pairs are the EKF pairs, in order
+            z_b = reading.bearing[:, :P].T.ravel()
+            valid = reading.detected[:, :P].T.ravel()
             if X_est is None:
                 x0, P0 = ekf_mod.initial_state(np.stack([z_r, z_b], axis=-1), valid, v_prior, eopts)
                 X_est, P_est = ekf_mod.to_components(x0, P0)
+                est_buf[:] = ekf_mod.outputs_from_components(X_est)[:4]
+                ekf_totals[:] = np.ones(5) @ X_est + np.ones(15) @ P_est
             else:
-                vj = prev_vw[0][:, plan.pair_follower].ravel()
-                wj = prev_vw[1][:, plan.pair_follower].ravel()
-                X_est, P_est = ekf_mod.predict_components(X_est, P_est, vj, wj, d_pair, dt, q_diag)
-                X_est, P_est = ekf_mod.update_components(X_est, P_est, z_r, z_b, valid, Rm[0, 0], Rm[1, 1])
-                if eopts.forward_leader:
-                    X_est, P_est = ekf_mod.forward_components(X_est, P_est)
-            est_out = tuple(a.reshape(N, P) for a in ekf_mod.outputs_from_components(X_est))
+                vj = prev_vw[0][:, plan.pair_follower].T.ravel()
+                wj = prev_vw[1][:, plan.pair_follower].T.ravel()
+                # in place, = predict, update, forward and outputs_from_components
+                ekf_bank.step(X_est, P_est, vj, wj, d_pair, dt, q_diag, z_r, z_b, valid, Rm[0, 0], Rm[1, 1],
+                              forward=eopts.forward_leader, outputs=est_buf, totals=ekf_totals)
+            est_out = tuple(a.reshape(P, N) for a in (*est_buf, X_est[3], X_est[4]))
             if rec or observer is not None:
-                x_est = X_est.T.reshape(N, P, 5)
+                x_est = X_est.reshape(5, P, N).transpose(2, 1, 0).copy()  # (N, P, 5)
 
         # -- supervision --------------------------------------------------------------------------
         new_active = sup.select(values, active) if values or any(sup.rules) else active
@@ -591,34 +827,40 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
             new = _integrate_scipy(plan, t, poses, dt, v, w, active, use_ekf, sopts)
             new_trig = None
         else:
-            new, new_trig = _integrate(plan, t, poses, h, substeps, v, w, active, use_ekf, sopts, trig)
+            if use_ekf:
+                new, new_trig = held_rk4(plan, t, poses, h, substeps, v, w, trig)
+            else:
+                new, new_trig = _integrate(plan, t, poses, h, substeps, v, w, active, use_ekf, sopts, trig)
         if disturb is not None:
             disturb(k, t + dt, new)
         # NaN/inf never propagates: freeze the copy at its last finite state and flag it
         # a sum is NaN/inf when any term is; matrix-vector sums are far cheaper than isfinite per entry
-        total = new.reshape(N, -1) @ np.ones(3 * R) + v @ np.ones(R) + w @ np.ones(R)
+        total = new.sum(axis=(1, 2)) + v.sum(axis=1) + w.sum(axis=1)
         if use_ekf:
-            total = total + ((np.ones(5) @ X_est + np.ones(15) @ P_est).reshape(N, P) @ np.ones(P))
+            total = total + ekf_totals.reshape(P, N).sum(axis=0)
         bad = ~np.isfinite(total)
         newly = bad & ~frozen
         frozen_time[newly] = t + dt
         frozen |= bad
-        poses = np.where(frozen[:, None, None], poses, new)
+        any_frozen = bool(frozen.any())
+        poses = np.where(frozen[:, None, None], poses, new) if any_frozen else new
         if new_trig is None:
             trig = None
-        elif frozen.any():  # frozen copies keep the headings they hold, the others move on
+        elif any_frozen:  # frozen copies keep the headings they hold, the others move on
             trig = tuple(np.where(frozen[:, None], old, new_) for old, new_ in zip(trig, new_trig, strict=True))
         else:
             trig = new_trig
-        prev_vw = (np.where(frozen[:, None], 0.0, v), np.where(frozen[:, None], 0.0, w))
-        if use_ekf and frozen.any():
+        prev_vw = (np.where(frozen[:, None], 0.0, v), np.where(frozen[:, None], 0.0, w)) if any_frozen else (v, w)
+        if use_ekf and any_frozen:
             X_est = np.where(np.isfinite(X_est), X_est, 0.0)
             P_est = np.where(np.isfinite(P_est), P_est, 0.0)
 
+    if pool is not None:
+        pool.shutdown()
     return SimulationResult(
         formation=formation.name, robots=tuple(plan.names), followers=tuple(plan.followers),
         palettes=sup.palettes, pairs=tuple((plan.names[i], plan.names[j]) for i, j in plan.pairs),
-        mode_names=sup.mode_names, times=times, final_poses=poses, final_active=active,
+        mode_names=sup.mode_names, times=times, final_poses=np.ascontiguousarray(poses), final_active=active,
         poses=poses_h, active=active_h, mode_index=None if not rec else sup.mode_code(
             active_h.reshape(-1, F).astype(np.int64)).reshape(n_steps + 1, N),
         controls=controls_h, estimates=est_h, truth=truth_h, switches=tuple(switches),

@@ -344,3 +344,270 @@ def outputs_from_components(X):
     gamma = np.arctan2(-qy, -qx)
     e = wrap_angle(X[2])
     return l, wrap_angle(gamma - e), gamma, e, X[3], X[4]
+
+
+# -- the same arithmetic in place, block by block (the simulator's hot loop) ---------------------------
+#
+# ``predict_components`` / ``update_components`` / ``forward_components`` allocate ~150 temporaries of
+# the bank's length per sample; at 10^4 copies these are larger than the L2 cache and most of the time
+# went to allocating and streaming them. :class:`ComponentWork` runs the identical floating-point
+# operations, in the same order (so the results are bit-identical), on cache-sized blocks of the bank
+# with every temporary preallocated (``out=``), and writes the new state into ``X, Pc`` in place.
+
+_S = _SLOT
+
+
+class ComponentWork:
+    """Preallocated temporaries for :meth:`step` on blocks of at most ``block`` filters."""
+
+    def __init__(self, block: int):
+        self.block = int(block)
+        self._w = np.empty((48, self.block))
+        self._flip = np.empty(self.block, dtype=bool)
+        self._flip2 = np.empty(self.block, dtype=bool)
+
+    def step(self, X, Pc, v_j, w_j, d, dt, q_diag, z_range, z_bearing, valid, range_var, bearing_var,
+             predict=True, forward=True, n_sigma=2.0, outputs=None, totals=None):
+        """Predict (when ``predict``), update and (when ``forward``) :func:`forward_components`, in place.
+
+        Bit-identical to ``predict_components`` then ``update_components`` then ``forward_components``.
+        ``d`` may be a scalar or an (M,) array; ``valid`` is boolean (M,). While a block is in cache,
+        ``outputs`` (4, M), when given, receives ``l, psi, gamma, e`` of :func:`outputs_from_components`
+        (bit-identical) and ``totals`` (M,) the sum of each filter's 20 state and covariance entries
+        (finite exactly when all of them are, barring overflow: the simulator's NaN/inf check).
+        """
+        M = X.shape[1]
+        B = self.block
+        d_arr = np.ndim(d) > 0
+        for b0 in range(0, M, B):
+            b1 = min(b0 + B, M)
+            s = slice(b0, b1)
+            Xs, Ps = X[:, s], Pc[:, s]
+            if predict:
+                self._predict(Xs, Ps, v_j[s], w_j[s], d[s] if d_arr else d, dt, q_diag, b1 - b0)
+            self._update(Xs, Ps, z_range[s], z_bearing[s], valid[s], range_var, bearing_var, b1 - b0)
+            if forward:
+                self._forward(Xs, Ps, n_sigma, b1 - b0)
+            if outputs is not None:
+                self._outputs(Xs, outputs[:, s], b1 - b0)
+            if totals is not None:
+                tot = totals[s]
+                np.add(Xs[0], Xs[1], out=tot)
+                for row in (*Xs[2:], *Ps):
+                    np.add(tot, row, out=tot)
+
+    def _outputs(self, X, out, n):
+        """``l, psi, gamma, e`` of :func:`outputs_from_components` into ``out`` (4, n), same arithmetic."""
+        l, psi, gamma, e = out
+        u = self._w[0, :n]
+        np.multiply(X[0], X[0], out=l)
+        np.multiply(X[1], X[1], out=u)
+        np.add(l, u, out=l)
+        np.sqrt(l, out=l)
+        np.negative(X[1], out=u)
+        np.negative(X[0], out=psi)
+        np.arctan2(u, psi, out=gamma)
+        self._wrap(X[2], e, n)
+        np.subtract(gamma, e, out=u)
+        self._wrap(u, psi, n)
+
+    def _wrap(self, a, out, n):
+        """:func:`sim.controllers.wrap_angle` of ``a`` into ``out`` (bit-identical)."""
+        t = self._w[1, :n]
+        mask = self._flip[:n]
+        np.multiply(a, 1.0 / (2.0 * np.pi), out=t)
+        np.rint(t, out=t)
+        np.multiply(t, 2.0 * np.pi, out=t)
+        np.subtract(a, t, out=out)
+        np.less_equal(out, -np.pi, out=mask)
+        np.add(out, 2.0 * np.pi, out=out, where=mask)
+
+    def _predict(self, X, Pc, v_j, w_j, d, dt, q_diag, n):
+        mul, add, sub = np.multiply, np.add, np.subtract
+        w = self._w[:, :n]
+        qx, qy, e, vi, wi = X
+        ce, se, t0, t1, u, dw, vse, vce, dce, dse = (w[k] for k in range(10))
+        FP = [[w[10 + 5 * r + c] for c in range(5)] for r in range(3)]
+        np.cos(e, out=ce)
+        np.sin(e, out=se)
+        # x: qx + dt (w_j qy + v_i cos e - v_j), qy + dt (-w_j qx + v_i sin e - d w_j), e + dt (w_i - w_j)
+        mul(w_j, qy, out=t0)
+        mul(vi, ce, out=u)
+        add(t0, u, out=t0)
+        sub(t0, v_j, out=t0)
+        mul(t0, dt, out=t0)
+        np.negative(w_j, out=t1)
+        mul(t1, qx, out=t1)
+        mul(vi, se, out=u)
+        add(t1, u, out=t1)
+        mul(d, w_j, out=u)
+        sub(t1, u, out=t1)
+        mul(t1, dt, out=t1)
+        sub(wi, w_j, out=u)
+        mul(u, dt, out=u)
+        # coefficients of F - I (before e moves)
+        mul(w_j, dt, out=dw)
+        mul(vi, dt, out=vse)  # dt * v_i, then times sin / cos e
+        mul(vse, ce, out=vce)
+        mul(vse, se, out=vse)
+        mul(ce, dt, out=dce)
+        mul(se, dt, out=dse)
+        add(qx, t0, out=qx)
+        add(qy, t1, out=qy)
+        add(e, u, out=e)
+
+        def P(a, b):
+            return Pc[_S[(a, b)]]
+
+        # rows 0-2 of F P (row 2's columns 0, 1 are never needed)
+        for c in range(5):
+            acc = FP[0][c]
+            mul(dw, P(1, c), out=acc)
+            add(P(0, c), acc, out=acc)
+            mul(vse, P(2, c), out=u)
+            sub(acc, u, out=acc)
+            mul(dce, P(3, c), out=u)
+            add(acc, u, out=acc)
+            acc = FP[1][c]
+            mul(dw, P(0, c), out=acc)
+            sub(P(1, c), acc, out=acc)
+            mul(vce, P(2, c), out=u)
+            add(acc, u, out=acc)
+            mul(dse, P(3, c), out=u)
+            add(acc, u, out=acc)
+            if c >= 2:
+                acc = FP[2][c]
+                mul(P(4, c), dt, out=acc)
+                add(P(2, c), acc, out=acc)
+
+        def fp(r, c):
+            return FP[r][c] if r < 3 else P(r, c)
+
+        for r, c in _UPPER:
+            out = Pc[_S[(r, c)]]
+            if r >= 3:  # rows 3, 4 of F P are P's own: only the diagonal changes
+                if r == c:
+                    add(out, q_diag[r], out=out)
+                continue
+            acc = FP[r][c]
+            if c == 0:
+                mul(dw, fp(r, 1), out=u)
+                add(acc, u, out=out)
+                mul(vse, fp(r, 2), out=u)
+                sub(out, u, out=out)
+                mul(dce, fp(r, 3), out=u)
+                add(out, u, out=out)
+            elif c == 1:
+                mul(dw, fp(r, 0), out=u)
+                sub(acc, u, out=out)
+                mul(vce, fp(r, 2), out=u)
+                add(out, u, out=out)
+                mul(dse, fp(r, 3), out=u)
+                add(out, u, out=out)
+            elif c == 2:
+                mul(fp(r, 4), dt, out=u)
+                add(acc, u, out=out)
+            else:
+                out[...] = acc
+            if r == c:
+                add(out, q_diag[r], out=out)
+
+    def _update(self, X, Pc, z_range, z_bearing, valid, range_var, bearing_var, n):
+        mul, add, sub = np.multiply, np.add, np.subtract
+        w = self._w[:, :n]
+        qx, qy = X[0], X[1]
+        r2, inv_r2, r, inv_r, H00, H01, H10, H11, S00, S01, S11, gate, y0, y1, u = (w[k] for k in range(15))
+        PHt = [(w[15 + 2 * a], w[16 + 2 * a]) for a in range(5)]
+        K = [(w[25 + 2 * a], w[26 + 2 * a]) for a in range(5)]
+        flip, flip2 = self._flip[:n], self._flip2[:n]
+        mul(qx, qx, out=r2)
+        mul(qy, qy, out=u)
+        add(r2, u, out=r2)
+        np.maximum(r2, 1e-12, out=r2)
+        np.divide(1.0, r2, out=inv_r2)
+        np.sqrt(r2, out=r)
+        mul(r, inv_r2, out=inv_r)
+        mul(qx, inv_r, out=H00)
+        mul(qy, inv_r, out=H01)
+        np.negative(qy, out=H10)
+        mul(H10, inv_r2, out=H10)
+        mul(qx, inv_r2, out=H11)
+
+        def P(a, b):
+            return Pc[_S[(a, b)]]
+
+        for a in range(5):
+            for m, (h0, h1) in enumerate(((H00, H01), (H10, H11))):
+                out = PHt[a][m]
+                mul(P(a, 0), h0, out=out)
+                mul(P(a, 1), h1, out=u)
+                add(out, u, out=out)
+        mul(H00, PHt[0][0], out=S00)
+        mul(H01, PHt[1][0], out=u)
+        add(S00, u, out=S00)
+        add(S00, range_var, out=S00)
+        mul(H00, PHt[0][1], out=S01)
+        mul(H01, PHt[1][1], out=u)
+        add(S01, u, out=S01)
+        mul(H10, PHt[0][1], out=S11)
+        mul(H11, PHt[1][1], out=u)
+        add(S11, u, out=S11)
+        add(S11, bearing_var, out=S11)
+        mul(S00, S11, out=gate)
+        mul(S01, S01, out=u)
+        sub(gate, u, out=gate)
+        np.divide(valid, gate, out=gate)  # valid.astype(float) / det
+        Si00, Si01, Si11 = S11, S01, S00  # in place: S is not needed any more
+        mul(S11, gate, out=Si00)
+        np.negative(S01, out=Si01)
+        mul(Si01, gate, out=Si01)
+        mul(S00, gate, out=Si11)
+        for a in range(5):
+            k0, k1 = K[a]
+            p0, p1 = PHt[a]
+            mul(p0, Si00, out=k0)
+            mul(p1, Si01, out=u)
+            add(k0, u, out=k0)
+            mul(p0, Si01, out=k1)
+            mul(p1, Si11, out=u)
+            add(k1, u, out=k1)
+        sub(z_range, r, out=y0)
+        np.arctan2(qy, qx, out=y1)
+        sub(z_bearing, y1, out=y1)
+        np.greater(y1, np.pi, out=flip)
+        np.less_equal(y1, -np.pi, out=flip2)
+        mul(flip, 2 * np.pi, out=u)
+        sub(y1, u, out=y1)
+        mul(flip2, 2 * np.pi, out=u)
+        add(y1, u, out=y1)
+        for a in range(5):
+            xa = X[a]
+            mul(K[a][0], y0, out=u)
+            add(xa, u, out=xa)
+            mul(K[a][1], y1, out=u)
+            add(xa, u, out=xa)
+        g = r2  # free again
+        for a, b in _UPPER:
+            out = P(a, b)
+            mul(K[a][0], PHt[b][0], out=g)
+            mul(K[a][1], PHt[b][1], out=u)
+            add(g, u, out=g)
+            sub(out, g, out=out)
+
+    def _forward(self, X, Pc, n_sigma, n):
+        v = X[3]
+        flip, tmp = self._flip[:n], self._flip2[:n]
+        u = self._w[0, :n]
+        np.less(v, 0, out=flip)
+        np.multiply(v, v, out=u)
+        p33 = self._w[1, :n]
+        np.multiply(Pc[_S[(3, 3)]], n_sigma * n_sigma, out=p33)
+        np.greater(u, p33, out=tmp)
+        np.logical_and(flip, tmp, out=flip)
+        if not flip.any():
+            return
+        np.negative(v, out=v, where=flip)
+        np.add(X[2], np.pi, out=X[2], where=flip)
+        for a in (0, 1, 2, 4):
+            row = Pc[_S[(a, 3)]]
+            np.negative(row, out=row, where=flip)

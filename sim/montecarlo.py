@@ -56,7 +56,7 @@ from .supervisor import SupervisorOptions
 
 __all__ = ["Region", "BoxRegion", "SublevelRegion", "RegionFileError", "load_region", "default_region",
            "MonteCarloOptions", "equilibrium_heading_range", "ControllerReport", "MonteCarloResult",
-           "state_names", "run_montecarlo", "reproduce_alarm", "region_from_certificate",
+           "state_names", "validity_box", "run_montecarlo", "reproduce_alarm", "region_from_certificate",
            "regions_from_directory", "place_initial_states", "relative_state", "ReferenceInputs", "ControllerSetup"]
 
 
@@ -389,8 +389,11 @@ def regions_from_directory(directory: str | Path, formation: Formation) -> dict[
 class MonteCarloOptions:
     """How to run the campaign; results record all of it.
 
-    ``n_runs`` initial states per controller (half inside the region, half in the outer box
-    ``outer_factor`` times as wide), each simulated with the true state and with the EKF.
+    ``n_runs`` initial states per controller (half inside the region, half in the outer box), each
+    simulated with the true state and with the EKF. The outer box is ``outer_factor`` times as wide as
+    the region (``outer="scaled"``) or the controller's whole validity box (``outer="validity"``: the
+    leaders within ``r2``, any bearing and heading error), where the empirical basin's volume, and so
+    the conservatism ratio empirical / certified, is not capped by the box.
     """
 
     n_runs: int = 1000
@@ -398,6 +401,7 @@ class MonteCarloOptions:
     duration: float = 20.0
     chunk_size: int = 20_000
     outer_factor: float = 2.0
+    outer: str = "scaled"  # "scaled" (outer_factor x the region) or "validity" (see validity_box)
     tol_l: float = 0.05
     tol_psi: float = math.radians(5.0)
     settle_window: float = 1.0  # goal/estimate errors are averaged over the last seconds
@@ -695,6 +699,10 @@ def _simulate_runs(formation, controller, poses0, region, goal, goal_box, opts: 
     angular = [nm in ("psi", "e_theta") for nm in region.names]
     stayed = np.ones(n, dtype=bool)
     in_goal = np.ones(n, dtype=bool)
+    saturated = np.zeros(n, dtype=bool)  # the follower's command reached its v_max / w_max at some sample
+    rob = formation.robot(controller.robot)
+    v_lim = np.inf if rob.v_max is None else rob.v_max
+    w_lim = np.inf if rob.w_max is None else rob.w_max
     rate = formation.sensors.rate
     n_steps = int(round(opts.duration * rate))
     window_start = n_steps - max(int(round(opts.settle_window * rate)), 1)
@@ -711,6 +719,7 @@ def _simulate_runs(formation, controller, poses0, region, goal, goal_box, opts: 
     def observer(k, t, poses, est, active, v, w):
         x = _unwrap_near(relative_state(controller, poses, names, d), center, angular)
         stayed[:] &= region.contains(x)
+        saturated[:] |= (np.abs(v[:, j]) >= v_lim) | (np.abs(w[:, j]) >= w_lim)
         if k >= window_start:
             acc_state[:] += x
             count[0] += 1
@@ -735,7 +744,7 @@ def _simulate_runs(formation, controller, poses0, region, goal, goal_box, opts: 
         reached = in_goal & (count[0] > 0)
     reached = reached & ~res.nonfinite
     errors = acc_err / max(count[0], 1)
-    return stayed & ~res.nonfinite, reached, final, errors, res.nonfinite
+    return stayed & ~res.nonfinite, reached, final, errors, res.nonfinite, saturated
 
 
 @dataclass(frozen=True)
@@ -771,7 +780,8 @@ def _montecarlo_chunk(chunk, payload: _ChunkPayload) -> dict:
     group = np.arange(size) * len(profiles) // max(size, 1)
     goal_fn = _goal(ctrl, opts)
     goal_box = setup.goal if setup is not None else None
-    out = {k: np.zeros(size, dtype=bool) for k in ("stayed_i", "reached_i", "stayed_e", "reached_e", "nonfinite")}
+    out = {k: np.zeros(size, dtype=bool)
+           for k in ("stayed_i", "reached_i", "stayed_e", "reached_e", "nonfinite", "saturated_i")}
     out["err_e"] = np.zeros((size, 3))
     out["final_i"] = np.zeros((size, 3))
     for g, profile in enumerate(profiles):
@@ -780,10 +790,11 @@ def _montecarlo_chunk(chunk, payload: _ChunkPayload) -> dict:
             continue
         f_g = _with_reference(formation, profile)
         seed_g = (sim_seed + g) % 2 ** 62
-        st_i, re_i, fin_i, _, nf_i = _simulate_runs(f_g, ctrl, poses0[sel], region, goal_fn, goal_box, opts, False,
-                                                    seed_g)
-        st_e, re_e, _, err_e, nf_e = _simulate_runs(f_g, ctrl, poses0[sel], region, goal_fn, goal_box, opts, True,
-                                                    seed_g)
+        st_i, re_i, fin_i, _, nf_i, sat_i = _simulate_runs(f_g, ctrl, poses0[sel], region, goal_fn, goal_box, opts,
+                                                           False, seed_g)
+        st_e, re_e, _, err_e, nf_e, _ = _simulate_runs(f_g, ctrl, poses0[sel], region, goal_fn, goal_box, opts, True,
+                                                       seed_g)
+        out["saturated_i"][sel] = sat_i
         out["stayed_i"][sel], out["reached_i"][sel], out["final_i"][sel] = st_i, re_i, fin_i
         out["stayed_e"][sel], out["reached_e"][sel], out["err_e"][sel] = st_e, re_e, err_e
         out["nonfinite"][sel] = nf_i | nf_e
@@ -836,6 +847,23 @@ def _region_json(region) -> dict:
             "certified": bool(region.certified), "source": region.source}
 
 
+def validity_box(formation: Formation, controller) -> BoxRegion:
+    """The box of every relative state a controller can run from: leaders seen (``l`` in (d, r2]), any
+    bearing (SBC: ``psi`` within pi of ``psi^d``) and any heading error (``|e_theta| <= pi``).
+
+    Uniform samples in it estimate the volume of the empirical basin without a cap (the conservatism
+    ratio of a certified domain is that volume over the domain's).
+    """
+    r2 = formation.sensors.r2
+    d = formation.robot(controller.robot).d
+    if isinstance(controller, SBC):
+        lo = (max(d, 0.05), controller.psi_d - math.pi, -math.pi)
+        hi = (r2, controller.psi_d + math.pi, math.pi)
+    else:
+        lo, hi = (0.05, 0.05, -math.pi), (r2, r2, math.pi)
+    return BoxRegion(state_names(controller), lo, hi, False, "validity box")
+
+
 def run_montecarlo(formation: Formation, options: MonteCarloOptions | None = None,
                    regions: dict[str, Region] | None = None, setups: dict[str, ControllerSetup] | None = None,
                    executor=None) -> MonteCarloResult:
@@ -883,7 +911,12 @@ def run_montecarlo(formation: Formation, options: MonteCarloOptions | None = Non
         lo, hi = region.bounding_box()
         floor = [0.05, -np.inf, -math.pi] if isinstance(ctrl, SBC) else [0.05, 0.05, -math.pi]
         ceiling = [formation.sensors.r2, np.inf, math.pi]
-        outer = BoxRegion(region.names, tuple(lo), tuple(hi)).scaled(opts.outer_factor, floor, ceiling)
+        if opts.outer == "validity":
+            outer = validity_box(formation, ctrl)
+        elif opts.outer == "scaled":
+            outer = BoxRegion(region.names, tuple(lo), tuple(hi)).scaled(opts.outer_factor, floor, ceiling)
+        else:
+            raise InputError(f"outer '{opts.outer}': expected 'scaled' or 'validity'")
         if opts.progress:
             sys.stderr.write(f"{ctrl.name}: {opts.n_runs} runs ({region.source})\n")
             sys.stderr.flush()
@@ -894,7 +927,7 @@ def run_montecarlo(formation: Formation, options: MonteCarloOptions | None = Non
         campaign.raise_for_failures()
         chunks = campaign.results
         keys = ("states", "inside", "valid", "stayed_i", "reached_i", "stayed_e", "reached_e", "err_e", "nonfinite",
-                "from_outer")
+                "from_outer", "saturated_i")
         cat = {k: np.concatenate([r[k] for r in chunks]) for k in keys}
         alarms: list[dict] = []
         alarm_count = 0
@@ -914,9 +947,14 @@ def run_montecarlo(formation: Formation, options: MonteCarloOptions | None = Non
                         "initial_poses": {nm: [float(x) for x in res["poses0"][k, r]] for r, nm in enumerate(names)},
                         "reference": profile, "duration": opts.duration,
                         "final_state": dict(zip(region.names, map(float, res["final_i"][k]), strict=True)),
-                        "left_region": bool(not res["stayed_i"][k]), "missed_goal": bool(not res["reached_i"][k])})
+                        "left_region": bool(not res["stayed_i"][k]), "missed_goal": bool(not res["reached_i"][k]),
+                        "saturated": bool(res["saturated_i"][k])})
         inside, valid = cat["inside"], cat["valid"]
         ideal = _rates(inside, valid, cat["stayed_i"], cat["reached_i"])
+        in_valid = inside & valid
+        # runs from the region whose command reached a limit: the certificates are for the unsaturated
+        # loop unless the input limits were certified too, so these are the runs where that matters
+        ideal["inside_saturated"] = float(np.mean(cat["saturated_i"][in_valid])) if in_valid.any() else None
         ekf = _rates(inside, valid, cat["stayed_e"], cat["reached_e"])
         err = cat["err_e"][valid & cat["reached_e"]] if (valid & cat["reached_e"]).any() else cat["err_e"][valid]
         ok_est = (cat["err_e"][:, 0] < opts.ekf_tol_v) & (cat["err_e"][:, 1] < opts.ekf_tol_w) & \

@@ -73,15 +73,36 @@ def observe_pairs(poses: np.ndarray, d: np.ndarray, sensors: Sensors, rng: np.ra
     th = poses[..., 2]
     c, s = trig if trig is not None else (np.cos(th), np.sin(th))
     co, so = c[:, observers], s[:, observers]
-    dx = poses[:, targets, 0] - (poses[:, observers, 0] + d[observers] * co)
-    dy = poses[:, targets, 1] - (poses[:, observers, 1] + d[observers] * so)
-    true_r = np.sqrt(dx * dx + dy * dy)
-    true_b = np.arctan2(-so * dx + co * dy, co * dx + so * dy)
+    # the arithmetic of true_range_bearing, in place (fewer temporaries; the same values)
+    d_o = d[observers]
+    dx = np.multiply(d_o, co)
+    dx += poses[:, observers, 0]
+    np.subtract(poses[:, targets, 0], dx, out=dx)  # C_target - P_observer
+    dy = np.multiply(d_o, so)
+    dy += poses[:, observers, 1]
+    np.subtract(poses[:, targets, 1], dy, out=dy)
+    true_r = np.multiply(dx, dx)
+    tmp = np.multiply(dy, dy)
+    true_r += tmp
+    np.sqrt(true_r, out=true_r)
+    num = np.negative(so)
+    num *= dx
+    np.multiply(co, dy, out=tmp)
+    num += tmp
+    den = np.multiply(co, dx, out=dx)
+    np.multiply(so, dy, out=tmp)
+    den += tmp
+    true_b = np.arctan2(num, den, out=num)
     shape = true_r.shape
     noise_r = rng.standard_normal(shape)
     noise_b = rng.standard_normal(shape)
     keep = rng.random(shape) >= sensors.dropout
-    detected = (true_r < sensors.r2) & keep
-    meas_r = np.maximum(true_r + sensors.range_noise * noise_r, 0.0)
-    meas_b = wrap_angle(true_b + sensors.bearing_noise * noise_b)
+    detected = np.less(true_r, sensors.r2)
+    detected &= keep
+    noise_r *= sensors.range_noise
+    noise_r += true_r
+    meas_r = np.maximum(noise_r, 0.0, out=noise_r)
+    noise_b *= sensors.bearing_noise
+    noise_b += true_b
+    meas_b = wrap_angle(noise_b)
     return CameraReading(meas_r, meas_b, detected)

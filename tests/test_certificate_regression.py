@@ -9,15 +9,17 @@ For each example with a baseline in ``tests/certificates/`` (regenerate with
 and fails naming every certificate that was CERTIFIED in the baseline and is not now, or whose
 margin shrank by more than the baseline's tolerance (the CLI prints one ``LOST`` line per such
 certificate and exits 1). Every certificate file written into DIR is then re-checked by
-``verify check-certificate`` (in-process, so the interpreter starts once). Finally a copy of the
-three-robot config with SB13's bearing set to eq. (19) as printed (150 deg, valid only for
-``d = 0``) must make the regression fail, naming the lost relation.
+``verify check-certificate`` (in-process, so the interpreter starts once). Finally the regression must
+be able to fail: a copy of the three-robot config with SB13's bearing set to eq. (19) as printed
+(150 deg, valid only for ``d = 0``), and a copy of the Fig. 8 config with SB12's gain k1 broken
+(1 -> 50), must each make it fail, naming every lost certificate.
 
-``check-composition`` on three_robots takes about a minute, so one run per example is shared
-between the tests (across pytest-xdist workers too, through lock files in the session's temporary
-root), and the broken-bearing run is computed by whichever worker is free. six_robots takes 2-5
-minutes and not every one of its required relations is certified; its regression runs only with
-``FORMCERT_SLOW_REGRESSION=1`` (its baseline is checked for form always).
+``check-composition`` takes about a minute on three_robots and about 45 s of CPU on six_robots
+(2 min wall on 2 cores shared with other jobs; its re-check of 17 certificates about 10 s of CPU), so
+one run per example is shared between the tests (across pytest-xdist workers too, through lock files
+in the session's temporary root), and the broken runs are computed by whichever worker is free.
+six_robots runs by default (not every one of its required relations is certified, so its expected
+exit code is 1, and no certificate may be lost); ``FORMCERT_SKIP_SIX=1`` leaves it out locally.
 """
 
 from __future__ import annotations
@@ -39,8 +41,8 @@ from verify.composition import compare_to_baseline
 ROOT = Path(__file__).resolve().parents[1]
 BASELINES = ROOT / "tests" / "certificates"
 FAST = ("three_robots", "sbc_experiment")
-SLOW = ("six_robots",)
-RUN_SLOW = os.environ.get("FORMCERT_SLOW_REGRESSION") == "1"
+SLOW = ("six_robots",)  # ~45 s of CPU: runs by default, FORMCERT_SKIP_SIX=1 skips it
+RUN_SLOW = os.environ.get("FORMCERT_SKIP_SIX") != "1"
 TIMEOUT = 1800  # seconds; ~1 min for three_robots on an idle core
 
 
@@ -73,10 +75,26 @@ def _broken_config(root: Path) -> Path:
     return config
 
 
+#: the Fig. 8 controller's gain k1 broken: the output error enters the internal dynamics through s = k1 e_l, and at
+#: k1 = 50 even the converged outputs leave no band of decrease, so SB12's domain and goal are REFUTED
+BROKEN_GAIN = ("k1: 1.0, k2: 1.0", "k1: 50.0, k2: 1.0")
+
+
+def _broken_gain_config(root: Path) -> Path:
+    """sbc_experiment with SB12's k1 = 50 (a mistyped gain)."""
+    text = (ROOT / "examples" / "sbc_experiment.yaml").read_text()
+    line = next(ln for ln in text.splitlines() if ln.strip().startswith("SB12:"))
+    assert BROKEN_GAIN[0] in line, line
+    config = root / f"sbc_experiment_k1_50.{os.getpid()}.yaml"
+    config.write_text(text.replace(line, line.replace(*BROKEN_GAIN)))
+    return config
+
+
 def _jobs(root: Path) -> dict[str, tuple[Path, Path]]:
     """key -> (config, baseline) of every check-composition run this module needs."""
     jobs = {e: (Path("examples") / f"{e}.yaml", BASELINES / f"{e}.json") for e in (*FAST, *(SLOW if RUN_SLOW else ()))}
     jobs["three_robots_psi150"] = (_broken_config(root), BASELINES / "three_robots.json")
+    jobs["sbc_experiment_k1_50"] = (_broken_gain_config(root), BASELINES / "sbc_experiment.json")
     return jobs
 
 
@@ -118,12 +136,18 @@ def runs(tmp_path_factory):
 
 
 def _examples():
-    return [*FAST, *(pytest.param(e, marks=pytest.mark.skipif(not RUN_SLOW, reason="2-5 min: set "
-                                                              "FORMCERT_SLOW_REGRESSION=1")) for e in SLOW)]
+    return [*FAST, *(pytest.param(e, marks=pytest.mark.skipif(not RUN_SLOW, reason="FORMCERT_SKIP_SIX=1"))
+                     for e in SLOW)]
 
 
 def _lost(run: dict) -> list[str]:
     return [line[len("LOST "):] for line in run["stdout"].splitlines() if line.startswith("LOST ")]
+
+
+def _is_loss(line: str) -> bool:
+    """A LOST line of --expect: the verdict fell from CERTIFIED, or the margin shrank beyond the tolerance."""
+    why = line.split(": ", 1)[1]
+    return why.startswith("was CERTIFIED, now ") or why.startswith("margin shrank from ")
 
 
 # ------------------------------------------------------------------------------------------------ baselines
@@ -160,7 +184,10 @@ def test_no_certificate_lost(example, runs):
                       + "\n(if deliberate: .venv/bin/python scripts/regenerate_baselines.py " + example + ")")
     baseline = json.loads((BASELINES / f"{example}.json").read_text())
     was_ok = all(r["verdict"] == "CERTIFIED" for r in baseline["certificates"] if r["required"])
-    assert run["rc"] == (0 if was_ok else 1), f"exit {run['rc']}:\n{run['stdout'][-2000:]}\n{run['stderr'][-2000:]}"
+    stale = (f" (more is certified than tests/certificates/{example}.json records: review and regenerate it, "
+             f".venv/bin/python scripts/regenerate_baselines.py {example})" if run["rc"] == 0 and not was_ok else "")
+    assert run["rc"] == (0 if was_ok else 1), (f"exit {run['rc']}{stale}:\n{run['stdout'][-2000:]}\n"
+                                               f"{run['stderr'][-2000:]}")
     now = {r["id"] for r in run["json"]["certificates"]}
     missing = [r["id"] for r in baseline["certificates"] if r["id"] not in now]
     assert not missing, f"certificate ids no longer reported: {missing}"
@@ -189,17 +216,34 @@ def test_written_certificates_recheck(example, runs):
 # ------------------------------------------------------------------------------------------------ it can fail
 @pytest.mark.slow
 def test_broken_bearing_names_the_lost_certificate(runs):
-    """SB13 psi_d = 150 deg (eq. (19) as printed, true only for d = 0): goal(SB13) leaves l23 = 0.915,
-    outside S13S23's certified domain, so 'SB13 prepares S13S23' is refuted and must be reported lost."""
+    """SB13 psi_d = 150 deg (eq. (19) as printed, true only for d = 0): goal(SB13) leaves l23 = 0.915, at or
+    beyond the edge of S13S23's certified domain, so 'SB13 prepares S13S23' is refuted or keeps only a sliver
+    of its margin, and must be reported lost either way."""
     run = runs("three_robots_psi150")
     lost = _lost(run)
     assert run["rc"] == 1, run["stdout"][-2000:] + run["stderr"][-2000:]
-    assert "prepares/R3/SB13>S13S23: was CERTIFIED, now REFUTED" in lost, lost
+    named = [line for line in lost if line.startswith("prepares/R3/SB13>S13S23: ")]
+    assert named and all(_is_loss(line) for line in named), lost
     baseline_ids = {r["id"] for r in json.loads((BASELINES / "three_robots.json").read_text())["certificates"]
                     if r["verdict"] == "CERTIFIED"}
     for line in lost:  # every LOST line names a certificate that the baseline had CERTIFIED
         assert line.split(":", 1)[0] in baseline_ids, line
-    assert "composition: NOT CERTIFIED" in run["stdout"]
+    if any(": was CERTIFIED, now " in line for line in named):  # a required relation gone: no composition
+        assert "composition: NOT CERTIFIED" in run["stdout"]
+
+
+@pytest.mark.slow
+def test_broken_gain_names_the_lost_certificates(runs):
+    """SB12's k1 = 50 in examples/sbc_experiment.yaml (a mistyped gain): s = k1 e_l dominates the internal
+    dynamics, and --expect must name both of SB12's certificates (domain and goal) as lost: refuted, or with
+    a margin far below the baseline's (the domain's |e_l| collapses)."""
+    run = runs("sbc_experiment_k1_50")
+    assert run["rc"] == 1, run["stdout"][-2000:] + run["stderr"][-2000:]
+    lost = _lost(run)
+    baseline = json.loads((BASELINES / "sbc_experiment.json").read_text())
+    certified = {r["id"] for r in baseline["certificates"] if r["verdict"] == "CERTIFIED"}
+    assert {line.split(":", 1)[0] for line in lost} == certified, lost  # every certificate of SB12, by name
+    assert all(_is_loss(line) for line in lost), lost
 
 
 def test_margin_shrink_beyond_tolerance_is_lost():

@@ -37,9 +37,14 @@ def sb12(three):
     return certify_sbc(three, three.controller("SB12"), reference_envelope(three), FAST)
 
 
-def _trajectory_max_error(formation, ctrl, env, e0, seconds=60.0, seed=0):
-    """Integrate the internal dynamics with random piecewise-constant inputs in the envelope (independent check)."""
-    model = sbc_internal_model(ctrl, formation.robot(ctrl.robot).d, env, OutputBox(Fraction(1, 100), Fraction(1, 200)))
+def _trajectory_max_error(formation, ctrl, env, e0, seconds=60.0, seed=0, goal=None):
+    """Integrate the internal dynamics with random piecewise-constant inputs in the envelope (independent check).
+
+    The output errors range over the goal's box (``goal``: a Region; default 1 cm and 1/200 rad).
+    """
+    box = (OutputBox(Fraction(1, 100), Fraction(1, 200)) if goal is None else
+           OutputBox(Fraction(goal.e_l).limit_denominator(10**6), Fraction(goal.e_psi).limit_denominator(10**9)))
+    model = sbc_internal_model(ctrl, formation.robot(ctrl.robot).d, env, box)
     f = model.e_dot_numeric()
     rng = np.random.default_rng(seed)
     lo = np.array([float(a) for a, _ in model.box])
@@ -63,7 +68,7 @@ def test_sbc_certificates_are_valid_and_tight(three, sb12):
     worst = sb12.scans["goal"].inner
     assert worst <= sb12.goal.e_theta_bound <= worst * 1.05 + 1e-3
     # ... and simulated internal dynamics with admissible inputs stay inside it
-    late = _trajectory_max_error(three, three.controller("SB12"), reference_envelope(three), e0=1.2)
+    late = _trajectory_max_error(three, three.controller("SB12"), reference_envelope(three), e0=1.2, goal=sb12.goal)
     assert late <= sb12.goal.e_theta_bound
     assert sb12.domain.e_theta_bound >= three.assumptions.c1 * math.pi * 0.999
 
@@ -180,10 +185,82 @@ def test_certificate_files_round_trip(sb12, tmp_path):
         assert isinstance(again, Certificate) and check_certificate(again).valid
 
 
-def test_input_limits_are_enforced_when_asked(three):
-    """The certificates are for the unsaturated loop: with limits checked, a 4 rad/s robot is not certified."""
-    strict = replace(FAST, check_input_limits=True)
-    res = certify_sbc(three, three.controller("SB12"), reference_envelope(three), strict)
-    assert res.verdict is Verdict.INCONCLUSIVE and "limit" in res.reason
-    loose = certify_sbc(three, three.controller("SB12"), reference_envelope(three), FAST)
+def test_input_limits_shrink_the_domain_and_hold_on_it(three):
+    """With the limits checked (default) a 4 rad/s robot gets a smaller domain on which its inputs provably fit.
+
+    Independent check: the simulator's own SBC law, evaluated on random points of the certified domain
+    with the leader's inputs anywhere in the envelope, never asks for more than the robot's limits.
+    """
+    from sim.controllers import sbc_law
+
+    text = THREE.read_text().replace("v_max: 2.0, w_max: 8.0", "v_max: 2.0, w_max: 4.0")
+    assert "w_max: 4.0" in text
+    slow = load_config_text(text, "three_robots_4rad.yaml")
+    ctrl = slow.controller("SB12")
+    robot = slow.robot("R2")
+    res = certify_sbc(slow, ctrl, reference_envelope(slow), FAST)
+    assert res.verdict is Verdict.CERTIFIED
+    assert res.domain.e_theta_bound < slow.assumptions.c1 * math.pi and "w_max=4.0" in res.reason
+    names = [n for n, _ in res.certificates]
+    assert {"limit_v_max", "limit_v_min", "limit_w_max", "limit_w_min"} <= set(names)
+    for _, cert in res.certificates:
+        assert check_certificate(cert).valid
+    rng = np.random.default_rng(3)
+    n = 200_000
+    dom = res.domain
+    l = ctrl.l_d + dom.e_l * rng.uniform(-1, 1, n)
+    psi = ctrl.psi_d + dom.e_psi * rng.uniform(-1, 1, n)
+    e = dom.e_theta_bound * rng.uniform(-1, 1, n)
+    a = three.assumptions
+    v_i = rng.choice([a.V_min, a.V_max], n)
+    w_i = rng.choice([-a.W_max, a.W_max], n)
+    v, w, _ = sbc_law(l, psi, e, v_i, w_i, ctrl.l_d, ctrl.psi_d, ctrl.k1, ctrl.k2, robot.d)
+    assert np.abs(w).max() <= robot.w_max and np.abs(v).max() <= robot.v_max
+    # the limits bind: just outside the certified orientation the law asks for more
+    e_out = np.full(n, min(math.pi, 2.5 * dom.e_theta_bound)) * rng.choice([-1, 1], n)
+    _, w_out, _ = sbc_law(l, psi, e_out, v_i, w_i, ctrl.l_d, ctrl.psi_d, ctrl.k1, ctrl.k2, robot.d)
+    assert np.abs(w_out).max() > robot.w_max
+
+
+def test_unchecked_limits_certify_the_unsaturated_loop_and_say_so(three):
+    loose = certify_sbc(three, three.controller("SB12"), reference_envelope(three),
+                        replace(FAST, check_input_limits=False))
     assert loose.verdict is Verdict.CERTIFIED and "not checked" in loose.reason
+    assert not any(n.startswith("limit_") for n, _ in loose.certificates)
+    assert loose.domain.e_theta_bound >= three.assumptions.c1 * math.pi * 0.99
+
+
+def test_a_tampered_input_limit_certificate_is_rejected(sb12):
+    data = certificate_to_json(dict(sb12.certificates)["limit_w_max"])
+    assert check_certificate(certificate_from_json(data)).valid
+    data["claim"]["upper"] = "1/10"  # a turn-rate bound the law exceeds on the domain
+    assert not check_certificate(certificate_from_json(data)).valid
+
+
+def test_ssc_scaled_inputs_are_the_simulators_law(three):
+    """The SSC input bounds are claimed on D*v and D*w: they must be the simulator's law times D exactly."""
+    from sim.controllers import relative_geometry, ssc_law
+    from verify.formation.internal import ssc_internal_model
+
+    ctrl = three.controller("S13S23")
+    env = Envelope.from_floats(0.45, 0.55, 0.1)
+    model, _, _ = ssc_internal_model(ctrl, 0.1, env, env, OutputBox(Fraction(1, 100)), ((2.7, 0.05), (3.7, 0.05)),
+                                     (0.0, 0.05))
+    syms = [E] + [sp.Symbol(p, real=True) for p in model.parameters]
+    fv, fw, fd = (sp.lambdify(syms, x, "numpy") for x in (*model.follower_inputs, model.input_scale))
+    rng = np.random.default_rng(5)
+    n = 500
+    p1 = np.column_stack([np.zeros(n), np.zeros(n), rng.uniform(-np.pi, np.pi, n)])
+    p2 = np.column_stack([rng.uniform(0.5, 1.5, n), rng.uniform(-1, 1, n), rng.uniform(-np.pi, np.pi, n)])
+    p3 = np.column_stack([rng.uniform(-1, 1, n), rng.uniform(0.5, 2, n), rng.uniform(-np.pi, np.pi, n)])
+    v1, v2, w1 = rng.uniform(0.3, 0.7, n), rng.uniform(0.3, 0.7, n), rng.uniform(-0.2, 0.2, n)
+    l13, psi13, g13, _ = relative_geometry(p1, p3, 0.1)
+    l23, psi23, g23, _ = relative_geometry(p2, p3, 0.1)
+    v, w, det = ssc_law(l13, psi13, g13, v1, l23, psi23, g23, v2, ctrl.l_d[0], ctrl.l_d[1], ctrl.k1, 0.1)
+    ok = np.abs(det) > 0.05
+    dt = p1[:, 2] - p2[:, 2]
+    args = (p1[:, 2] - p3[:, 2], v1, v2, w1, ctrl.l_d[0] - l13, ctrl.l_d[1] - l23, np.cos(psi13), np.sin(psi13),
+            np.cos(psi23), np.sin(psi23), np.cos(dt), np.sin(dt))
+    scale = fd(*args)
+    assert np.allclose((fv(*args) / scale)[ok], v[ok], atol=1e-9)
+    assert np.allclose((fw(*args) / scale)[ok], w[ok], atol=1e-9)

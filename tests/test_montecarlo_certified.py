@@ -34,8 +34,8 @@ from verify.cli import main
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 #: domain (e_l [m], e_psi [deg], e_theta [deg]) of SB12 and SB13 in ``check-composition`` of the full example
-FULL_REPORT_DOMAINS = {"SB12": (0.1951171875, 13.007812499974017, 89.99421312625934),
-                       "SB13": (0.245654296875, 16.37695312499594, 89.99421312625934)}
+FULL_REPORT_DOMAINS = {"SB12": (0.097998046875, 6.533203124995614, 89.99421312625934),
+                       "SB13": (0.10546875, 7.0311927042500395, 89.99421312625934)}
 
 
 @pytest.fixture(scope="module")
@@ -107,14 +107,15 @@ def test_no_soundness_alarm_in_certified_domains(certified):
 
 
 def test_a_wrong_certified_region_raises_alarms(certified):
-    """Separation errors 5x the certified box (l down to 0.02 m, inside d): the inputs saturate, the
+    """Bearing errors 20x the certified box (|psi - psi^d| up to 130 deg): the inputs saturate, the
     outputs stop decaying monotonically and leave the box."""
     formation, sets = certified
     regions, setups, _ = certified_campaign(formation, sets, reference_inputs(formation, profiles_per_chunk=1))
-    wrong = {"SB12": widened(regions["SB12"], 5.0, "l")}
+    wrong = {"SB12": widened(regions["SB12"], 20.0, "psi")}
     result = run_montecarlo(formation, _options(controllers=("SB12",), n_runs=100), wrong, setups)
     (rep,) = result.reports
     assert rep.alarm_count > 0 and rep.alarms[0]["left_region"]
+    assert rep.alarms[0]["saturated"]  # ... because the commands hit the limits the certificate kept clear of
     alarm = rep.alarms[0]
     assert set(alarm["initial_state"]) == {"l", "psi", "e_theta"}
     # the alarm's run is reproduced from what the report records

@@ -118,3 +118,20 @@ def test_ssc_singularity_is_reported_and_inputs_stay_finite():
     assert first.time == 0.0 and first.controller == "S13S23" and first.kind == "sin(gamma_jk-gamma_ik)"
     assert abs(first.value) < 1e-9
     assert np.isfinite(res.controls).all() and not res.nonfinite.any()
+
+
+def test_block_size_and_threads_do_not_change_results():
+    """The hot loops run on cache blocks (and optionally threads): every choice gives the same bits."""
+    f = _three()
+    rng = np.random.default_rng(2)
+    poses0 = initial_poses(f, 37)
+    poses0[:, 1:, :2] += rng.uniform(-0.2, 0.2, (37, 2, 2))
+    for ekf in (True, False):
+        opts = SimulationOptions(n_copies=37, duration=3.0, ekf=ekf, seed=9)
+        ref = simulate(f, opts, poses0=poses0)
+        for kw in ({"block_size": 5}, {"block_size": 16, "threads": 2}):
+            other = simulate(f, dataclasses.replace(opts, **kw), poses0=poses0)
+            np.testing.assert_array_equal(other.poses, ref.poses)
+            np.testing.assert_array_equal(other.mode_index, ref.mode_index)
+            if ekf:
+                np.testing.assert_array_equal(other.estimates, ref.estimates)

@@ -113,3 +113,29 @@ def test_ekf_in_the_loop_reaches_the_formation():
     err = res.estimates[150:, 0, 0] - res.truth[150:, 0, 0]
     assert np.sqrt(np.mean(err[:, 3] ** 2)) < 0.1  # leader speed
     assert math.degrees(np.sqrt(np.mean(wrap_angle(err[:, 2]) ** 2))) < 8.0  # relative heading
+
+
+def test_in_place_blocks_are_bit_identical_to_the_component_functions():
+    """ComponentWork (the simulator's hot loop) = predict, update, forward and outputs_from_components."""
+    rng = np.random.default_rng(3)
+    M, dt = 1000, 1 / 30
+    x = np.column_stack([rng.uniform(-2, 2, M), rng.uniform(-2, 2, M), rng.uniform(-4, 4, M),
+                         rng.uniform(-0.6, 0.6, M), rng.uniform(-0.3, 0.3, M)])
+    A = rng.standard_normal((M, 5, 5)) * 0.1
+    X, Pc = ekf.to_components(x, A @ A.transpose(0, 2, 1) + 0.01 * np.eye(5))
+    v_j, w_j, d = rng.uniform(0, 0.6, M), rng.uniform(-0.5, 0.5, M), np.full(M, 0.1)
+    q = np.diag(ekf.process_noise(ekf.EKFOptions(), dt)).copy()
+    z_r, z_b, valid = rng.uniform(0.1, 3, M), rng.uniform(-np.pi, np.pi, M), rng.random(M) > 0.2
+    X1, P1 = ekf.predict_components(X, Pc, v_j, w_j, d, dt, q)
+    X1, P1 = ekf.update_components(X1, P1, z_r, z_b, valid, 1e-4, 3e-4)
+    X1, P1 = ekf.forward_components(X1, P1)
+    assert (X1[3] != X[3]).any()  # the forward projection did flip some
+    for block in (M, 300, 7):
+        X2, P2, out, tot = X.copy(), Pc.copy(), np.empty((4, M)), np.empty(M)
+        ekf.ComponentWork(block).step(X2, P2, v_j, w_j, d, dt, q, z_r, z_b, valid, 1e-4, 3e-4, outputs=out,
+                                      totals=tot)
+        np.testing.assert_array_equal(X2, X1)
+        np.testing.assert_array_equal(P2, P1)
+        for a, b in zip(out, ekf.outputs_from_components(X1)[:4], strict=True):
+            np.testing.assert_array_equal(a, b)
+        np.testing.assert_allclose(tot, X1.sum(axis=0) + P1.sum(axis=0), rtol=1e-12)

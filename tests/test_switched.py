@@ -199,3 +199,135 @@ def test_dwell_time_positive_finite_and_decreases_with_gains(formation):
         assert all(e.real < 0 for e in m.eigenvalues)
     r2 = sw.dwell_time(_mutated(k=2.0))
     assert r2.verdict is Verdict.CERTIFIED and r2.tau < r1.tau
+
+
+# ---------------------------------------------------------------------------------------------- common SOS search
+TWO_SSC = Path(__file__).resolve().parent / "data" / "switched_two_ssc.yaml"
+
+
+@pytest.fixture(scope="module")
+def two_ssc():
+    return load_config(TWO_SSC)
+
+
+@pytest.fixture(scope="module")
+def shared_result(two_ssc):
+    return sw.common_lyapunov_search(two_ssc)
+
+
+def _flipped(formation, name: str):
+    """``formation`` with the gain of controller ``name`` sign-flipped (the schema itself rejects k1 <= 0)."""
+    import dataclasses
+
+    ctrls = tuple(dataclasses.replace(c, k1=-c.k1) if c.name == name else c for c in formation.controllers)
+    return dataclasses.replace(formation, controllers=ctrls)
+
+
+def test_example_nonexistence_proved_and_polynomial_search_skipped(formation):
+    r = sw.common_lyapunov_search(formation)
+    assert r.verdict is Verdict.REFUTED and not r.shared_equilibrium
+    # one witness per mode that moves x*: both SBC modes; the desired SSC mode q3 fixes it
+    wit = {w.mode: w for w in r.nonexistence}
+    assert set(wit) == {"q1", "q2"}
+    w = wit["q1"]
+    assert w.x_star == (0, 0, 0) and w.desired_mode == "q3" and w.controller == "SB13"
+    lo, hi = dict(zip(sw.COORDS, w.field_at_x_star, strict=True))[w.component]
+    assert lo > 0 or hi < 0  # the enclosure excludes 0: proved
+    assert w.mode_equilibrium is not None and w.mode_equilibrium[1][0] > 0.085  # SB13C's goal: e_jk != 0
+    assert sw.recheck_nonexistence(formation, w) and sw.recheck_nonexistence(formation, wit["q2"])
+    # the degree-2/4 search is skipped with the reason, and recorded per degree
+    assert [(a.degree, a.status) for a in r.polynomial_search] == [(2, "skipped"), (4, "skipped")]
+    assert "non-existence is proved" in r.polynomial_search[1].reason and r.polynomial_verdict == "skipped"
+    doc = json.loads(json.dumps(sw.to_json(r)))  # backward compatible: old keys kept, new ones added
+    assert doc["verdict"] == "refuted" and doc["linear_parts"][0][:2] == [2, "certified"]
+    assert doc["nonexistence"][0]["argument"] and doc["region"]["e_l"] == "1/20"
+
+
+def test_recheck_rejects_a_forged_witness(formation, two_ssc):
+    w = sw.common_lyapunov_search(formation, degrees=(2,)).nonexistence[0]
+    import dataclasses
+
+    assert not sw.recheck_nonexistence(formation, dataclasses.replace(w, mode="q3"))  # q3 fixes x*
+
+
+def test_shared_equilibrium_certified_at_degree_2(shared_result):
+    r = shared_result
+    assert r.shared_equilibrium and not r.nonexistence
+    assert r.verdict is Verdict.CERTIFIED and r.polynomial_verdict == "certified"
+    assert [(a.degree, a.status) for a in r.polynomial_search] == [(2, "certified"), (4, "not needed")]
+    assert r.polynomial_search[0].check_valid is True
+    assert r.recast_residual is not None and r.recast_residual < 1e-9  # recast == the derived laws' field
+    assert r.certificate["claim"]["kind"] == "common_lyapunov" and len(r.side_certificates) == 2
+
+
+def _write(tmp_path, doc, name):
+    path = tmp_path / name
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def _check_cli(path) -> int:
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "verify", "check-certificate", str(path)], capture_output=True,
+                          text=True, cwd=Path(__file__).resolve().parents[1]).returncode
+
+
+def test_shared_certificates_accepted_by_cli_and_tampering_rejected(shared_result, tmp_path):
+    from proofs.certificate import certificate_from_json
+    from proofs.checker import check_certificate
+
+    r = shared_result
+    assert all(check_certificate(certificate_from_json(doc)).valid for doc in r.side_certificates)
+    assert _check_cli(_write(tmp_path, r.certificate, "common.json")) == 0
+    # the same identities for a V without its s_theta^2 term (state index 2): must not pass
+    bad = json.loads(json.dumps(r.certificate))
+    bad["claim"]["V"] = [t for t in bad["claim"]["V"] if t[0][2] == 0]
+    assert bad["claim"]["V"] != r.certificate["claim"]["V"]
+    assert _check_cli(_write(tmp_path, bad, "bad.json")) == 1
+    bad2 = json.loads(json.dumps(r.certificate))
+    bad2["claim"]["modes"][0][0] = bad2["claim"]["modes"][0][2]  # e_ik' := s': another system
+    assert not check_certificate(certificate_from_json(bad2)).valid
+
+
+def test_sign_flipped_gain_not_certified(two_ssc):
+    f = _flipped(two_ssc, "S13S23F")
+    r = sw.common_lyapunov_search(f)
+    assert r.verdict is Verdict.REFUTED and r.certificate is None
+    (w,) = r.nonexistence
+    assert w.mode == "q2" and "k = -2" in w.argument and w.kind == "unstable_mode"
+    assert sw.recheck_nonexistence(f, w) and not sw.recheck_nonexistence(two_ssc, w)
+    assert all(a.status == "skipped" for a in r.polynomial_search)
+    # and the degree-2 search itself finds nothing for the mutated modes (margin < 0): no certificate either way
+    prob, _ = sw._problem(f, None, True)
+    rc, _ = sw._ssc_recast(prob, ["q1", "q2"])
+    from proofs.polynomial import Polynomial
+
+    V = sw.SOS_STATES + sw.SOS_PARAMS
+    P = {n: Polynomial.variable(V, n) for n in V}
+    fields = sw._mode_fields(rc, V, (Fraction(9, 20), Fraction(11, 20)))
+    up = {"c_theta": P["c_theta"] + 1}
+    one = Polynomial.constant(V, 1)
+    e2 = P["e_ik"] ** 2 + P["e_jk"] ** 2
+    hyps = (("disc", (one.scale(Fraction(1, 400)) - e2)), ("heading", P["c_theta"] - Fraction(49, 50)),
+            ("sector", e2.scale(4) - P["g_x"] ** 2 - P["g_y"] ** 2))
+    from verify.solvers import SolverOptions
+
+    coeffs, t, _ = sw._v_search([tuple(x.substitute(up) for x in fq) for fq in fields],
+                                tuple((n, g.substitute(up)) for n, g in hyps),
+                                ("circle", (P["s_theta"] ** 2 + P["c_theta"] ** 2 - 1).substitute(up)), V, 2,
+                                SolverOptions())
+    assert coeffs is None or t < 0
+
+
+def test_sbc_modes_sharing_nothing_not_recast(formation):
+    """The recast covers SSC modes; asking it about an SBC mode is reported, never certified."""
+    prob, _ = sw._problem(formation, None, True)
+    rc, why = sw._ssc_recast(prob, ["q1", "q3"])
+    assert rc is None and "SSC modes only" in why
+
+
+def test_dwell_time_states_it_uses_the_linearisation(formation):
+    r = sw.dwell_time(formation, modes=("q3",))
+    assert "linearisation only" in r.lyapunov_functions and "not used" in r.lyapunov_functions

@@ -124,8 +124,15 @@ def _bound_from_model(ctrl, kind, model, paper_c, env, options, start) -> BoundR
                     assumptions, time.perf_counter() - start)
 
 
-def controller_bounds(formation: Formation, options: DomainOptions = DomainOptions(), progress=None) -> list[BoundRow]:
-    """Bounds for every SBC (Theorem 2.1) and SSC (Theorem 2.2) of the config, leaders in their goals."""
+#: Theorems 2.1 and 2.2 speak of the unsaturated closed loop; ``verify check-composition`` adds the input limits
+THEOREM_OPTIONS = DomainOptions(check_input_limits=False)
+
+
+def controller_bounds(formation: Formation, options: DomainOptions = THEOREM_OPTIONS, progress=None) -> list[BoundRow]:
+    """Bounds for every SBC (Theorem 2.1) and SSC (Theorem 2.2) of the config, leaders in their goals.
+
+    As the theorems state them, for the unsaturated loop (default ``THEOREM_OPTIONS``).
+    """
     from .formation.domains import reference_envelope
 
     rows = []
@@ -156,7 +163,7 @@ def controller_bounds(formation: Formation, options: DomainOptions = DomainOptio
 
 
 def sweep_sbc(formation: Formation, ctrl: SBC, v_min: list[float], w_max: list[float],
-              options: DomainOptions = DomainOptions()) -> np.ndarray:
+              options: DomainOptions = THEOREM_OPTIONS) -> np.ndarray:
     """Certified orientation bound [deg] (NaN where none) over a grid of V_min (rows) and W_max (columns)."""
     a = formation.assumptions
     out = np.full((len(v_min), len(w_max)), np.nan)

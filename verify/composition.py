@@ -6,6 +6,13 @@ desired mode and of every leader-following controller of a switching robot's pal
 such controller A of robot k, "A prepares D_k" where D_k is k's controller in the desired mode.
 Everything else (reverse relations, AutonNavig, SDoC, the paper's candidate Lyapunov function) is
 reported but does not decide the exit code.
+
+AutonNavig has no goal set to prepare another controller's domain with; it has a *reach* certificate
+(``nav_reach``: the nearest leader comes into sensing range ``r2`` within a certified time ``T``). Its row is
+``reach/<robot>/<controller>`` (margin ``1/T``) and the backchain (:attr:`CompositionReport.reach`) records
+the hand-over: in range, the rules select a leader-following controller, whose certified prepares path to
+the desired controller follows. Being in range does not place the robot in that controller's certified
+domain (an output box around its goal), and the report says so.
 """
 
 from __future__ import annotations
@@ -56,6 +63,8 @@ class CompositionReport:
     switched: dict
     rows: tuple[CertificateRow, ...]
     timings: dict[str, float] = field(default_factory=dict)
+    #: robot -> the AutonNavig reach step of the backchain (see the module docstring)
+    reach: dict[str, dict] = field(default_factory=dict)
 
     @property
     def ok(self) -> bool:
@@ -143,18 +152,68 @@ def check_composition(formation: Formation, config: str, options: CompositionOpt
         req = name in required_ctrl
         dom_margin = r.domain.e_l if r.domain else None
         goal_margin = (math.pi - r.goal.e_theta_bound) if r.goal else None
+        if r.kind == "AutonNavig" and r.goal is not None:
+            goal_margin = r.goal.e_l  # its goal is "nearest leader within this range", any heading
         verdict = r.verdict.name
         rows.append(CertificateRow(f"controller/{name}/domain", verdict if r.domain else _not(verdict), dom_margin,
                                    req, r.reason))
         rows.append(CertificateRow(f"controller/{name}/goal", verdict if r.goal else _not(verdict), goal_margin, req,
                                    r.reason))
+    for name, r in controllers.items():
+        summary = getattr(r, "reach", None)
+        if r.kind == "AutonNavig":
+            ok = r.verdict is Verdict.CERTIFIED and summary is not None
+            rows.append(CertificateRow(f"reach/{r.robot}/{name}", r.verdict.name,
+                                       1.0 / summary.time if ok and summary.time > 0 else None, False, r.reason))
     pair_set = set(required_pairs)
     for p in prepares:
         rows.append(CertificateRow(f"prepares/{p.robot}/{p.source}>{p.target}", p.verdict.name, p.margin,
                                    (p.robot, p.source, p.target) in pair_set, p.reason))
     timings["total"] = time.perf_counter() - t0
-    return CompositionReport(config, guards, controllers, prepares, tuple(required_pairs),
-                             _backchain(formation, prepares), switched, tuple(rows), timings)
+    paths = _backchain(formation, prepares)
+    return CompositionReport(config, guards, controllers, prepares, tuple(required_pairs), paths, switched,
+                             tuple(rows), timings, _reach_steps(formation, controllers, paths))
+
+
+def _reach_steps(formation: Formation, controllers: dict[str, ControllerResult], paths: dict) -> dict[str, dict]:
+    """The AutonNavig step of each robot's backchain: reach range (certified or not), then hand over.
+
+    A robot out of range of every leader runs AutonNavig; the reach certificate brings the nearest leader
+    within ``r2`` by time ``T``; the rules then select one of the leader-following controllers, each with
+    its certified prepares path (or None) to the desired controller.
+    """
+    out: dict[str, dict] = {}
+    for robot in formation.followers:
+        for ctrl in formation.palette(robot):
+            if ctrl.kind != "AutonNavig" or ctrl.name not in controllers:
+                continue
+            r = controllers[ctrl.name]
+            summary = getattr(r, "reach", None)
+            certified = r.verdict is Verdict.CERTIFIED and summary is not None
+            handover = {}
+            for other in formation.palette(robot):
+                if other.name == ctrl.name or not other.leaders:
+                    continue
+                path = paths.get(robot, {}).get(other.name)
+                res = controllers.get(other.name)
+                dom = res.domain if res is not None else None
+                handover[other.name] = {
+                    "path": list(path) if path else None,
+                    "domain_reached": False,
+                    "why": ("being in range does not imply its certified domain" + (
+                        f" (|e_l| <= {dom.e_l:.3g})" if dom is not None else " (none certified)")),
+                }
+            out[robot] = {
+                "controller": ctrl.name, "verdict": r.verdict.name,
+                "goal": f"nearest leader within r2 = {formation.sensors.r2:g}",
+                "time": summary.time if certified else None,
+                "from": (f"distance <= {summary.r_max:g}, bearings {'<' if summary.spread else '<='} "
+                         f"{math.degrees(summary.top):.1f} deg"
+                         if certified else None),
+                "witness": summary.witness if summary is not None else None,
+                "handover": handover, "reason": r.reason,
+            }
+    return out
 
 
 def _not(verdict: str) -> str:
@@ -185,6 +244,19 @@ def _region_json(region):
             "e_theta_deg": math.degrees(region.e_theta_bound)}
 
 
+def _extra_json(r: ControllerResult) -> dict:
+    """The reach numbers of AutonNavig and the distance-to-obstacle half-widths of SDoC, when certified."""
+    import dataclasses
+
+    out = {}
+    if getattr(r, "reach", None) is not None:
+        out["reach"] = dataclasses.asdict(r.reach)
+    if getattr(r, "geometry", None) is not None:
+        out["sdoc"] = {"e_delta_domain": r.e_delta_domain, "e_delta_goal": r.e_delta_goal,
+                       "geometry": dataclasses.asdict(r.geometry)}
+    return out
+
+
 def report_to_json(report: CompositionReport, certificate_files: dict[str, str] | None = None) -> dict:
     files = certificate_files or {}
     return {
@@ -201,6 +273,7 @@ def report_to_json(report: CompositionReport, certificate_files: dict[str, str] 
             "worst_case": {k: {"inner_deg": math.degrees(s.inner), "outer_deg": math.degrees(s.outer)}
                            for k, s in r.scans.items()},
             "certificates": {n: files.get(f"{r.controller}/{n}") for n, _ in r.certificates},
+            **_extra_json(r),
             "seconds": r.seconds} for r in report.controllers.values()],
         "prepares": [{
             "robot": p.robot, "source": p.source, "target": p.target, "verdict": p.verdict.name,
@@ -208,6 +281,7 @@ def report_to_json(report: CompositionReport, certificate_files: dict[str, str] 
             "margin": p.margin, "witness": p.witness, "leaves": p.leaves, "seconds": p.seconds,
             "certificate": files.get(f"prepares/{p.robot}/{p.source}>{p.target}")} for p in report.prepares],
         "paths": {robot: {c: (list(p) if p else None) for c, p in m.items()} for robot, m in report.paths.items()},
+        "reach": report.reach,
         "switched": report.switched,
         "certificates": [{"id": r.id, "verdict": r.verdict, "margin": r.margin, "required": r.required}
                          for r in report.rows],

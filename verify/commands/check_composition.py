@@ -33,9 +33,13 @@ def add_parser(subparsers):
     p.add_argument("--expect", metavar="BASELINE", help="exit 1 naming each certificate CERTIFIED in BASELINE "
                                                         "that is not now (or whose margin shrank)")
     p.add_argument("--no-switched", action="store_true", help="skip the switched-stability analysis")
-    p.add_argument("--check-input-limits", action="store_true",
-                   help="certify a controller only if its inputs provably stay inside the robot's v_max/w_max on "
-                        "its domain (the certificates are for the unsaturated loop)")
+    limits = p.add_mutually_exclusive_group()
+    limits.add_argument("--check-input-limits", dest="check_input_limits", action="store_true", default=True,
+                        help="(default) certify a controller only on a domain where its inputs provably stay inside "
+                             "the robot's v_max/w_max, so that the certificates hold for the saturated robot; the "
+                             "domain shrinks below the theorems' c1/c2 when it must")
+    limits.add_argument("--ignore-input-limits", dest="check_input_limits", action="store_false",
+                        help="certify the unsaturated closed loop (every row then says the limits were not checked)")
     p.add_argument("--seed", type=int, default=None, help="seed of the falsification searches (default: config)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     return p

@@ -59,8 +59,13 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="simulated seconds per run (default 30 with certified domains, else 20)")
     p.add_argument("--chunk-size", type=int, default=2_500,
                    help="runs simulated together (memory bound; results depend on it, not on the executor)")
+    p.add_argument("--outer", choices=("validity", "scaled"), default=None,
+                   help="where the other half of the runs start: the controller's whole validity box (default "
+                        "with certified domains: the conservatism ratio is not capped) or a box --outer-factor "
+                        "times as wide as the region (default otherwise)")
     p.add_argument("--outer-factor", type=float, default=2.0,
-                   help="the box around each region is this many times as wide (default 2; angles capped at pi)")
+                   help="with --outer scaled: the box around each region is this many times as wide (default 2; "
+                        "angles capped at pi)")
     p.add_argument("--no-progress", action="store_true", help="no progress messages on stderr")
     add_executor_arguments(p)
     return p
@@ -116,6 +121,7 @@ def run(args) -> int:
     options = MonteCarloOptions(n_runs=args.runs, seed=args.seed, duration=duration,
                                 chunk_size=args.chunk_size, controllers=tuple(args.controller),
                                 outer_factor=args.outer_factor,
+                                outer=args.outer or ("validity" if certified_mode else "scaled"),
                                 progress=not args.no_progress)
     began = time.perf_counter()
     with executor_from_args(args) as executor:
@@ -129,11 +135,13 @@ def run(args) -> int:
               f"{ide['inside_runs']} inside; outer box reached {_pct(ide['outer_reached'])}")
         print(f"  EKF:   stayed and reached {_pct(ekf['inside_stayed_and_reached'])}; reached "
               f"{_pct(ekf['inside_reached'])}; EKF success {_pct(ekf['ekf_success_rate'])}")
-        print(f"  empirical / region volume = {r.volume_ratio:.3g}  ({r.seconds:.1f} s on {r.executor})")
+        print(f"  inputs saturated in {_pct(ide.get('inside_saturated'))} of the runs from the region")
+        print(f"  conservatism: empirical basin / region volume = {r.volume_ratio:.3g} (basin estimated in the "
+              f"{r.sets['outer']['source']})  ({r.seconds:.1f} s on {r.executor})")
         for a in r.alarms[:10]:
             print(f"  SOUNDNESS ALARM: seed {a['seed']} chunk {a['chunk']} index {a['index_in_chunk']} "
                   f"initial state {a['initial_state']} (left region: {a['left_region']}, "
-                  f"missed goal: {a['missed_goal']})")
+                  f"missed goal: {a['missed_goal']}, inputs saturated: {a.get('saturated')})")
     if args.json:
         data = result.to_json()
         data["notes"] = notes

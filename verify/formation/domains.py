@@ -24,12 +24,14 @@ import math
 import time
 from dataclasses import dataclass, field
 from fractions import Fraction
+from functools import lru_cache
 
 import numpy as np
 
 from hybrid.formation import SBC, SSC, Formation
 from proofs.certificate import Certificate, Claim
 from proofs.formation_claims import AngleBandData, AngleBoundData, vertices
+from proofs.polynomial import Polynomial
 from proofs.verdict import Verdict
 from verify.sos.certify import certify_claim
 
@@ -61,20 +63,26 @@ class DomainOptions:
     back_off : tuple of float
         Relative margins tried, in order, between the numeric worst case and the claimed level.
     check_input_limits : bool
-        The certificates are for the unsaturated closed loop. With True, a controller of a robot with
-        ``v_max``/``w_max`` is certified only if its inputs provably stay inside them on the domain;
-        with False (default) the result's reason states that the limits were not checked.
+        With True (default), a controller of a robot with ``v_max``/``w_max`` is certified only on a
+        domain where its inputs provably stay inside them (exact ``angle_bound`` claims), so that the
+        certificates hold for the saturated robot; the domain's orientation bound shrinks below the
+        theorems' c1/c2 when it must (the reason says so). With False the certificates are for the
+        unsaturated loop and the reason states that the limits were not checked.
+    orientation_steps : int
+        Orientation bounds tried between the goal's and c1/c2*pi when the input limits force the domain
+        below c1/c2 (the largest-volume one that proves is kept).
     """
 
     max_e_l_fraction: float = 0.5
     max_e_psi: float = math.radians(30.0)
-    goal_e_l: float = 0.01
-    goal_e_psi: float = math.radians(0.5)
+    goal_e_l: float = 0.002
+    goal_e_psi: float = math.radians(0.1)
     orientation: float | None = None
     grid: int = 4_000
     box_steps: int = 10
     back_off: tuple[float, ...] = (1e-3, 1e-2, 5e-2, 0.2)
-    check_input_limits: bool = False
+    check_input_limits: bool = True
+    orientation_steps: int = 4
 
 
 @dataclass(frozen=True)
@@ -252,30 +260,52 @@ def certify_domain_band(model: InternalModel, e_required: float, back_off) -> tu
     return last, None
 
 
+def _limits(robot) -> list[tuple[int, float]]:
+    """``(input index, limit)`` for the robot's declared limits (0: v, 1: w)."""
+    if robot is None:
+        return []
+    return [(k, lim) for k, lim in enumerate((robot.v_max, robot.w_max)) if lim is not None]
+
+
 def inputs_within(model: InternalModel, e_max: float, robot, grid: int = 400) -> bool:
-    """Numeric vertex scan: do the follower's |v|, |w| stay inside the robot's limits for |e| <= e_max?"""
-    if robot is None or (robot.v_max is None and robot.w_max is None):
+    """Numeric vertex scan: do the follower's |v|, |w| stay inside the robot's limits for |e| <= e_max?
+
+    A prefilter for the exact ``angle_bound`` claims of :func:`_certify_input_limits` (vertices decide
+    for multilinear inputs; the grid in ``e`` is what makes it numeric).
+    """
+    if not _limits(robot):
         return True
-    import sympy as sp
-
-    from .internal import E
-
-    syms = [E] + [sp.Symbol(p, real=True) for p in model.parameters]
+    fv, fw, fscale = _input_functions(model.follower_inputs, model.input_scale, model.parameters)
     es = np.linspace(-e_max, e_max, grid)
     verts = np.array([[float(x) for x in v] for v in vertices(model.box)])
     cols = [verts[:, k][None, :] for k in range(verts.shape[1])]
-    for expr, limit in zip(model.follower_inputs, (robot.v_max, robot.w_max), strict=True):
-        if limit is None:
-            continue
-        f = sp.lambdify(syms, expr, "numpy")
-        vals = np.broadcast_to(f(es[:, None], *cols), (len(es), len(verts)))
+    shape = (len(es), len(verts))
+    scale = 1.0
+    if fscale is not None:
+        scale = np.broadcast_to(fscale(es[:, None], *cols), shape)
+        if not np.all(scale > 0):
+            return False
+    for k, limit in _limits(robot):
+        vals = np.broadcast_to((fv, fw)[k](es[:, None], *cols), shape) / scale
         if np.abs(vals).max() > limit:
             return False
     return True
 
 
+@lru_cache(maxsize=64)
+def _input_functions(inputs, scale, parameters):
+    """numpy functions ``(v, w, scale)`` of ``(e, *parameters)`` (lambdify is slow: cached per model law)."""
+    import sympy as sp
+
+    from .internal import E
+
+    syms = [E] + [sp.Symbol(p, real=True) for p in parameters]
+    fv, fw = (sp.lambdify(syms, x, "numpy", cse=True) for x in inputs)
+    return fv, fw, (None if scale is None else sp.lambdify(syms, scale, "numpy", cse=True))
+
+
 def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required: float,
-                       steps: int, grid: int, robot=None):
+                       steps: int, grid: int, robot=None, memo: dict | None = None):
     """Bisect the scale of the output box so the scan still shows decrease out to ``e_required``.
 
     With ``robot`` given, the box must also keep the follower's inputs inside the robot's limits.
@@ -283,11 +313,22 @@ def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required:
     """
     best = None
     lo, hi = 0.0, 1.0
+    if robot is not None:
+        # fail fast: if even the smallest box tried needs more than the limits, no box will do
+        tiny = 0.5 ** steps
+        model = make_model(OutputBox(_short(e_l_max * tiny, up=False), _short(e_psi_max * tiny, up=False)))
+        if not inputs_within(model, e_required, robot):
+            return None
     for step in range(steps + 1):
         scale = hi if step == 0 else 0.5 * (lo + hi)
         box = OutputBox(_short(e_l_max * scale, up=False), _short(e_psi_max * scale, up=False))
-        model = make_model(box)
-        scan = scan_band(model, min(grid, 1000))  # coarse: the exact check decides afterwards
+        if memo is not None and box in memo:
+            model, scan = memo[box]  # the scan does not depend on e_required: reuse it across orientations
+        else:
+            model = make_model(box)
+            scan = scan_band(model, min(grid, 500))  # coarse: the exact check decides afterwards
+            if memo is not None:
+                memo[box] = (model, scan)
         inside = e_required * (1 - 1.5 * DOMAIN_BAND) > scan.inner and scan.outer > e_required * (1 + DOMAIN_BAND)
         if scan.ok and inside and inputs_within(model, e_required, robot):
             best = (scale, box, model, scan)
@@ -297,6 +338,53 @@ def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required:
         else:
             hi = scale
     return best
+
+
+def orientation_domain(search, prove, e_required: float, e_goal: float, may_shrink: bool, steps: int):
+    """The domain at orientation bound ``e_required``, or (``may_shrink``) the largest one below it.
+
+    ``search(e) -> (scale, ..., scan) | None`` finds an output box numerically (``scale``: its size as a
+    fraction of the largest tried; inputs inside the limits when they are checked) and
+    ``prove(e, made) -> ((region, certificates) | None, reason)`` certifies it exactly. Input limits can
+    force the orientation bound below the theorems' c*pi; then ``steps`` bounds between the goal's
+    ``e_goal`` (the domain must contain the goal) and ``e_required`` are searched and proved in order
+    of the domain's volume, :math:`\text{scale}^2 e` (a thin box at a wide angle is as useless to a
+    prepares relation as a wide box at a thin one). Returns ``((proved, scan) | None, e, reason)``.
+    """
+    why = ""
+
+    def attempt(e, made):
+        nonlocal why
+        if made is None:
+            return None
+        proved, reason = prove(e, made)
+        if proved is None:
+            why = reason
+            return None
+        return proved, made[-1]
+
+    best = attempt(e_required, search(e_required))
+    if best is not None or not may_shrink:
+        return best, e_required, why
+    lo = e_goal * 1.02
+    if lo >= e_required:
+        return None, e_required, why
+    ladder = [lo + (e_required - lo) * k / steps for k in range(steps - 1, -1, -1)]
+    found = [(e, made) for e in ladder if (made := search(e)) is not None]
+    for e, made in sorted(found, key=lambda em: -(em[1][0] ** 2) * em[0]):
+        got = attempt(e, made)
+        if got is not None:
+            return got, e, ""
+    why = (f"no domain between the goal's |e| <= {math.degrees(e_goal):.1f} deg and c*pi = "
+           f"{math.degrees(e_required):.1f} deg keeps the inputs inside the robot's limits"
+           + (f" ({why})" if why else ""))
+    return None, e_required, why
+
+
+def shrink_note(robot, name: str, e_dom: float, e_required: float) -> str:
+    return (f"orientation domain |e| <= {math.degrees(e_dom):.1f} deg < {name}*pi = "
+            f"{math.degrees(e_required):.1f} deg: the largest-volume domain found that keeps {robot.name}'s "
+            f"inputs inside v_max={robot.v_max}, w_max={robot.w_max} (certified)")
 
 
 def certify_sbc(formation: Formation, ctrl: SBC, leader_env: Envelope, options: DomainOptions = DomainOptions(),
@@ -342,31 +430,41 @@ def certify_sbc(formation: Formation, ctrl: SBC, leader_env: Envelope, options: 
                                        f"{math.degrees(scan_goal.outer):.2f} deg < c1*pi = "
                                        f"{math.degrees(e_required):.2f} deg", None, goal, None, certs)
     margin = validity_margin(formation, ctrl.l_d, d)
-    found = largest_domain_box(lambda box: sbc_model(ctrl, d, leader_env, box, law_w, law_v),
-                               options.max_e_l_fraction * margin, options.max_e_psi, e_required,
-                               options.box_steps, options.grid,
-                               formation.robot(ctrl.robot) if options.check_input_limits else None)
-    if found is None:
-        why = "no output box keeps the orientation band out to c1*pi"
-        if options.check_input_limits:
-            why += " with the follower's inputs inside the robot's limits"
-        return result(Verdict.INCONCLUSIVE, why, None, goal, None, certs)
-    _, dom_box, m_dom, scan_dom = found
-    scans["domain"] = scan_dom
-    dom_res, rho_D = certify_domain_band(m_dom, e_required, options.back_off)
-    if rho_D is None or rho_D > rho_goal_outer:
-        return result(Verdict.INCONCLUSIVE, f"domain: {dom_res.reason if dom_res else 'no admissible level'}",
+    robot = formation.robot(ctrl.robot)
+    limited = robot if options.check_input_limits and _limits(robot) else None
+
+    memo: dict = {}
+
+    def search(e_req):
+        # below c1*pi (the shrink ladder) a coarser box bisection is enough: the volume ranking is coarse too
+        steps = options.box_steps if e_req >= e_required else min(options.box_steps, 6)
+        return largest_domain_box(lambda box: sbc_model(ctrl, d, leader_env, box, law_w, law_v),
+                                  options.max_e_l_fraction * margin, options.max_e_psi, e_req,
+                                  steps, options.grid, limited, memo)
+
+    def prove(e_req, made):
+        _, dom_box, m_dom, _ = made
+        dom_res, rho_D = certify_domain_band(m_dom, e_req, options.back_off)
+        if rho_D is None or rho_D > rho_goal_outer:
+            return None, f"domain: {dom_res.reason if dom_res else 'no admissible level'}"
+        proved = [("domain", dom_res.certificate)]
+        if limited is not None:
+            limit_certs, why = _certify_input_limits(limited, m_dom, rho_D)
+            if why:
+                return None, why
+            proved += limit_certs
+        return (Region(float(dom_box.e_l), float(dom_box.e_psi), float(rho_D)), proved), ""
+
+    proved, e_dom, why = orientation_domain(search, prove, e_required, goal.e_theta_bound, limited is not None,
+                                            options.orientation_steps)
+    if proved is None:
+        return result(Verdict.INCONCLUSIVE, why or "no output box keeps the orientation band out to c1*pi",
                       None, goal, None, certs)
-    certs.insert(0, ("domain", dom_res.certificate))
-    domain = Region(float(dom_box.e_l), float(dom_box.e_psi), float(rho_D))
-    note = ""
-    if options.check_input_limits:
-        limits, why = _certify_input_limits(formation.robot(ctrl.robot), m_dom, rho_D)
-        if why:
-            return result(Verdict.INCONCLUSIVE, why, None, goal, None, certs)
-        certs += limits
-    else:
-        note = unchecked_limits_note(formation.robot(ctrl.robot))
+    (domain, dom_certs), scans["domain"] = proved[0], proved[1]
+    certs = dom_certs[:1] + certs + dom_certs[1:]
+    note = unchecked_limits_note(robot) if not options.check_input_limits else ""
+    if e_dom < e_required:
+        note = shrink_note(robot, "c1", e_dom, e_required)
     if not need_envelope:
         return result(Verdict.CERTIFIED, note, domain, goal, None, certs)
     env, env_certs, why = _certify_envelope(m_goal, rho_G, options.back_off)
@@ -396,25 +494,36 @@ def unchecked_limits_note(robot) -> str:
 
 
 def _certify_input_limits(robot, model: InternalModel, rho: Fraction) -> tuple[list, str]:
-    """Exact ``angle_bound`` claims that the follower's inputs stay inside the robot's limits on the domain.
+    r"""Exact ``angle_bound`` claims that the follower's inputs stay inside the robot's limits on the domain.
 
-    The certificates speak of the unsaturated closed loop; where a robot has ``v_max``/``w_max``, they
-    hold for the robot only if its inputs never reach them on the domain. Returns (certificates, reason).
+    Why this makes the certificates hold for the saturated robot: on the closed domain the unsaturated
+    law never reaches a limit, so the saturated and the unsaturated vector fields agree there; the domain
+    is invariant for the latter, hence for the former, and the goal claims are reached inside it.
+    With a positive ``model.input_scale`` :math:`D` (SSC: the inputs are :math:`N/D`), :math:`|N/D| \le u`
+    is claimed as :math:`\pm N - u D \le 0`. Returns (certificates, reason).
     """
-    if robot.v_max is None and robot.w_max is None:
+    if not _limits(robot):
         return [], ""
-    v_poly, w_poly = (model.polynomial(x) for x in model.follower_inputs)
+    scaled = model.input_scale is not None
+    scale = model.polynomial(model.input_scale) if scaled else None
     checks = []
-    if robot.v_max is not None:
-        checks += [("limit_v_max", v_poly, robot.v_max), ("limit_v_min", -v_poly, robot.v_max)]
-    if robot.w_max is not None:
-        checks += [("limit_w_max", w_poly, robot.w_max), ("limit_w_min", -w_poly, robot.w_max)]
+    for k, limit in _limits(robot):
+        p = model.polynomial(model.follower_inputs[k])
+        name = ("v", "w")[k]
+        bound = to_fraction(limit)
+        for sign, tag in ((1, "max"), (-1, "min")):
+            q = p * sign if sign > 0 else -p
+            if scaled:
+                checks.append((f"limit_{name}_{tag}", q - scale * Polynomial.constant(q.variables, bound),
+                               Fraction(0), limit))
+            else:
+                checks.append((f"limit_{name}_{tag}", q, bound, limit))
     certs = []
-    for name, p, bound in checks:
-        r = certify_claim(Claim("angle_bound", model.system, AngleBoundData(p, to_fraction(bound), rho)))
+    for name, p, upper, limit in checks:
+        r = certify_claim(Claim("angle_bound", model.system, AngleBoundData(p, upper, rho)))
         if r.verdict is not Verdict.CERTIFIED:
-            which = "speed" if "v_" in name else "turn rate"
-            return [], (f"the domain needs a {which} beyond the robot's limit {bound:g} (the certificates are for "
+            which = "speed" if "_v_" in name else "turn rate"
+            return [], (f"the domain needs a {which} beyond the robot's limit {limit:g} (the certificates are for "
                         f"the unsaturated loop): {r.reason[:120]}")
         certs.append((name, r.certificate))
     return certs, ""
@@ -450,6 +559,14 @@ def certify_controllers(formation: Formation, options: DomainOptions = DomainOpt
                 from .ssc import certify_ssc
 
                 res = certify_ssc(formation, ctrl, envelopes, results, options)
+            elif ctrl.kind == "SDoC" and not missing:
+                from .sdoc import certify_sdoc
+
+                res = certify_sdoc(formation, ctrl, envelopes, results, options)
+            elif ctrl.kind == "AutonNavig":  # no leader of its own: it needs the palette leaders' envelopes
+                from .navigation import certify_navigation
+
+                res = certify_navigation(formation, ctrl, envelopes, results, options)
             else:
                 why = (f"leader(s) {', '.join(missing)} have no certified goal envelope" if missing
                        else f"no domain/goal certificate is built for {ctrl.kind} yet")

@@ -75,6 +75,9 @@ class InternalModel:
     parameters: tuple[str, ...]
     box: tuple[tuple[Fraction, Fraction], ...]
     follower_inputs: tuple[sp.Expr, sp.Expr] | None = None  # (v, w) of the follower, same symbols
+    #: when set, ``follower_inputs`` are (v, w) multiplied by this expression, positive on the box (SSC's
+    #: determinant): the inputs themselves are rational, their scaled numerators polynomial
+    input_scale: sp.Expr | None = None
 
     def polynomial(self, expr: sp.Expr) -> Polynomial:
         """An expression in ``e`` (through sin/cos) and the parameters, recast exactly into (s_e, c_e)."""
@@ -159,6 +162,13 @@ def _derived_ssc_w() -> sp.Expr:
     return ssc_linearization().w
 
 
+@cache
+def _derived_ssc_v() -> sp.Expr:
+    from hybrid.kinematics import ssc_linearization
+
+    return ssc_linearization().v
+
+
 def sbc_internal_model(ctrl: SBC, d: float, env: Envelope, box: OutputBox,
                        law_w: sp.Expr | None = None, law_v: sp.Expr | None = None) -> InternalModel:
     """Internal dynamics of SB_ijC with the leader's inputs in ``env`` and outputs in ``box``.
@@ -233,10 +243,14 @@ def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, bo
         get("theta_i"): E + get("theta_k"), get("theta_j"): E + get("theta_k") - dt,
     }
     num, den = sp.fraction(sp.together(w_law.subs(subs)))
+    # the speed law has the same determinant up to a constant factor: den * v is a polynomial too
+    num_v, den_v = sp.fraction(sp.together(_derived_ssc_v().subs(subs)))
+    num_v = sp.expand(num_v * sp.cancel(den / den_v))
     trig = {sp.sin(get("psi_ik")): spi, sp.cos(get("psi_ik")): cpi, sp.sin(get("psi_jk")): spj,
             sp.cos(get("psi_jk")): cpj, sp.sin(dt): sdt, sp.cos(dt): cdt}
     pairs = [(spi, cpi), (spj, cpj), (sdt, cdt)]
     num = reduce_circles(sp.expand(sp.expand_trig(sp.expand(num))).subs(trig), pairs)
+    num_v = reduce_circles(sp.expand(sp.expand_trig(sp.expand(num_v))).subs(trig), pairs)
     den = reduce_circles(sp.expand(sp.expand_trig(sp.expand(den))).subs(trig), pairs)
     if den.has(E):
         raise ValueError("SSC determinant depends on e; cannot rescale time")
@@ -252,7 +266,9 @@ def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, bo
         orientation = 1 if den.subs(centre) > 0 else -1
     e_dot_scaled = sp.expand(orientation * (den * wi - num))
     D = Polynomial.from_sympy(sp.expand(orientation * den), STATES + params)
-    model = InternalModel(ctrl.name, _polynomial_system(e_dot_scaled, params, pbox), e_dot_scaled, params, pbox)
+    scale = sp.expand(orientation * den)
+    model = InternalModel(ctrl.name, _polynomial_system(e_dot_scaled, params, pbox), e_dot_scaled, params, pbox,
+                          (sp.expand(orientation * num_v), sp.expand(orientation * num)), scale)
     return model, D, orientation
 
 

@@ -26,9 +26,14 @@ from .domains import (
     DomainOptions,
     Region,
     _certify_band,
+    _certify_input_limits,
+    _limits,
     _short,
     certify_domain_band,
+    inputs_within,
+    orientation_domain,
     scan_band,
+    shrink_note,
     unchecked_limits_note,
     validity_margin,
 )
@@ -93,10 +98,7 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
     if mode is None:
         return result(Verdict.INCONCLUSIVE, "no declared mode uses this controller")
     robot = formation.robot(ctrl.robot)
-    if options.check_input_limits and (robot.v_max is not None or robot.w_max is not None):
-        # the SSC certificates are for the unsaturated loop; bounding its inputs is not built yet
-        return result(Verdict.INCONCLUSIVE, f"{robot.name} has input limits; the SSC certificate is for the "
-                                            "unsaturated loop and its inputs are not bounded yet")
+    limited = robot if options.check_input_limits and _limits(robot) else None
 
     def make(e_l: float):
         arcs = ssc_parameter_arcs(formation, ctrl, mode, goals, e_l)
@@ -135,40 +137,64 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
     if scan_goal.outer <= e_required:
         return result(Verdict.REFUTED, f"even with converged outputs the orientation band ends at "
                                        f"{math.degrees(scan_goal.outer):.2f} deg < c2*pi", None, goal, certs)
-    # the largest separation box whose band still reaches c2*pi
     margin = min(validity_margin(formation, ld, d) for ld in ctrl.l_d)
-    best = None
-    lo, hi = 0.0, 1.0
-    for step in range(options.box_steps + 1):
-        scale = hi if step == 0 else 0.5 * (lo + hi)
-        made = make(options.max_e_l_fraction * margin * scale)
-        ok = False
-        if made is not None:
-            scan = scan_band(made[0], options.grid)
-            ok = (scan.ok and scan.inner < e_required * (1 - 1.5 * DOMAIN_BAND)
-                  and scan.outer > e_required * (1 + DOMAIN_BAND))
-        if ok:
-            best = (scale, made, scan)
-            if step == 0:
-                break
-            lo = scale
-        else:
-            hi = scale
-    if best is None:
-        return result(Verdict.INCONCLUSIVE, "no separation box keeps the orientation band out to c2*pi", None, goal,
-                      certs)
-    scale, (m_dom, D_dom, dmin_dom, arcs_dom), scan_dom = best
-    scans["domain"] = scan_dom
-    dom_res, rho_D = certify_domain_band(m_dom, e_required, options.back_off)
-    if rho_D is None or rho_D > rho_goal_outer:
-        return result(Verdict.INCONCLUSIVE, f"domain: {dom_res.reason if dom_res else 'no admissible level'}",
+
+    memo: dict = {}
+
+    def made_and_scan(scale):
+        """The model at a box scale and its scan (independent of the orientation asked for: memoised)."""
+        if scale not in memo:
+            made = make(options.max_e_l_fraction * margin * scale)
+            memo[scale] = (made, None if made is None else scan_band(made[0], options.grid))
+        return memo[scale]
+
+    def search(e_req):
+        """The largest separation box whose band still reaches ``e_req`` (and whose inputs fit the limits)."""
+        best = None
+        lo, hi = 0.0, 1.0
+        for step in range(options.box_steps + 1):
+            scale = hi if step == 0 else 0.5 * (lo + hi)
+            made, scan = made_and_scan(scale)
+            ok = False
+            if made is not None:
+                ok = (scan.ok and scan.inner < e_req * (1 - 1.5 * DOMAIN_BAND)
+                      and scan.outer > e_req * (1 + DOMAIN_BAND)
+                      and (limited is None or inputs_within(made[0], e_req, limited)))
+            if ok:
+                best = (scale, made, scan)
+                if step == 0:
+                    break
+                lo = scale
+            else:
+                hi = scale
+        return best
+
+    def prove(e_req, found):
+        scale, (m_dom, D_dom, dmin_dom, _), _ = found
+        dom_res, rho_D = certify_domain_band(m_dom, e_req, options.back_off)
+        if rho_D is None or rho_D > rho_goal_outer:
+            return None, f"domain: {dom_res.reason if dom_res else 'no admissible level'}"
+        nonsing_dom = certify_claim(Claim("angle_bound", m_dom.system,
+                                          AngleBoundData(-D_dom, -_short(float(dmin_dom) * 0.999, up=False),
+                                                         Fraction(1))))
+        if nonsing_dom.verdict is not Verdict.CERTIFIED:
+            return None, f"domain nonsingularity: {nonsing_dom.reason}"
+        proved = [("domain", dom_res.certificate), ("domain_nonsingular", nonsing_dom.certificate)]
+        if limited is not None:
+            limit_certs, why = _certify_input_limits(limited, m_dom, rho_D)
+            if why:
+                return None, why
+            proved += limit_certs
+        return (Region(options.max_e_l_fraction * margin * scale, 0.0, float(rho_D)), proved), ""
+
+    proved, e_dom, why = orientation_domain(search, prove, e_required, goal.e_theta_bound, limited is not None,
+                                            options.orientation_steps)
+    if proved is None:
+        return result(Verdict.INCONCLUSIVE, why or "no separation box keeps the orientation band out to c2*pi",
                       None, goal, certs)
-    nonsing_dom = certify_claim(Claim("angle_bound", m_dom.system,
-                                      AngleBoundData(-D_dom, -_short(float(dmin_dom) * 0.999, up=False),
-                                                     Fraction(1))))
-    if nonsing_dom.verdict is not Verdict.CERTIFIED:
-        return result(Verdict.INCONCLUSIVE, f"domain nonsingularity: {nonsing_dom.reason}", None, goal, certs)
-    certs = [("domain", dom_res.certificate), ("domain_nonsingular", nonsing_dom.certificate)] + certs
-    e_l_dom = options.max_e_l_fraction * margin * scale
-    domain = Region(e_l_dom, 0.0, float(rho_D))
-    return result(Verdict.CERTIFIED, unchecked_limits_note(robot), domain, goal, certs)
+    (domain, dom_certs), scans["domain"] = proved[0], proved[1]
+    certs = dom_certs + certs
+    note = unchecked_limits_note(robot) if not options.check_input_limits else ""
+    if e_dom < e_required:
+        note = shrink_note(robot, "c2", e_dom, e_required)
+    return result(Verdict.CERTIFIED, note, domain, goal, certs)

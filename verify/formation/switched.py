@@ -13,9 +13,17 @@ Three pure functions, each returning a frozen result that records how it was pro
 * :func:`common_lyapunov_search` -- first decides whether the modes share the desired equilibrium
   :math:`x^*` (each mode's vector field at :math:`x^*`, enclosed by intervals); if some mode moves
   :math:`x^*` no common Lyapunov function with its minimum at :math:`x^*` can exist (a Lyapunov
-  function decreasing along that mode would have to decrease from its minimum). It then searches a
-  common quadratic Lyapunov function for the *linear parts* (Jacobians at :math:`x^*`) with
-  :func:`verify.lmi.common_quadratic_lyapunov` (CERTIFIED only if the exact checker accepts).
+  function decreasing along that mode would have to decrease from its minimum): REFUTED, with one
+  :class:`NonExistenceWitness` per such mode (:func:`recheck_nonexistence` re-evaluates it), and the
+  polynomial search is skipped. Otherwise it searches a common SOS Lyapunov function of degree 2, then 4,
+  on the *exact polynomial recast* of the modes (:func:`_polynomial_search`; SSC modes of the follower,
+  states ``e_ik, e_jk, s, c`` with ``s^2 + c^2 = 1``, on the region :class:`SosRegion`): a numeric V
+  search, then multipliers for the fixed rational V, and CERTIFIED only if
+  :func:`proofs.checker.check_certificate` accepts the ``common_lyapunov`` certificate and the two
+  ``inclusion`` certificates of the sector it uses. An infeasible search is reported as "none found at
+  degrees ..." (not a proof of non-existence); a mode with gain ``k <= 0`` is unstable (exactly
+  ``e' = -k e``), which proves non-existence. The common quadratic Lyapunov function for the *linear
+  parts* (Jacobians at :math:`x^*`, :func:`verify.lmi.common_quadratic_lyapunov`) is still reported.
 * :func:`dwell_time` -- multiple quadratic Lyapunov functions :math:`V_q = x^T P_q x` from exact
   rational Lyapunov equations for the Jacobians at :math:`x^*`, decay rates :math:`\\lambda_q` and the
   ratio :math:`\\mu` proved by exact :math:`LDL^T` tests (in coordinates with ``e_theta`` weighted by a
@@ -23,6 +31,17 @@ Three pure functions, each returning a frozen result that records how it was pro
   makes the *linearised* switched system :math:`\\dot x = A_{\\sigma(t)} x` exponentially stable.
   This is a LOCAL statement about the linearisation (the affine offsets :math:`f_q(x^*)` of modes
   that do not share :math:`x^*` are dropped; they are reported).
+
+Polynomial recast (SSC modes). With the leaders at equilibrium (headings 0, ``w = 0``) and seen from a
+frame moving with them, the follower's point ``P`` obeys ``rho_i . P' = l_ik l_ik'`` and
+``B . P' = l_ik l_ik' - l_jk l_jk'`` (``rho_i = P - C_i``, ``B = C_j - C_i``, exact rationals from the
+config). An SSC with gain ``k`` makes ``l' = k (l^d - l)`` exactly, so ``P' = k G(e)`` with ``G`` the
+same rational-algebraic function of ``e = (e_ik, e_jk)`` in every SSC mode, and by the kinematics (1)
+``e_theta' = -((v + P'_x) sin e_theta + P'_y cos e_theta) / d``. The claim replaces ``G(e)`` by parameters
+``g = (g_x, g_y)`` in the sector ``|g| <= K |e|`` (a region hypothesis), which two ``inclusion``
+certificates prove for the true ``G`` on the disc; ``dV/dt`` is affine in ``v``, so the claim lists each
+mode at both end speeds (that covers every ``v(t)`` in ``[V_min, V_max]``). The recast is compared with
+the derived laws' field (:func:`_field`) at random points; a mismatch makes the search INCONCLUSIVE.
 
 Coordinates. Everything is evaluated in the reference robot's frame (reference robot at the origin with
 heading 0; the problem is invariant under SE(2)). The follower is parametrised relative to its first
@@ -56,7 +75,8 @@ from .exact import to_fraction
 __all__ = [
     "SearchBox", "SearchOptions", "DecreaseWitness", "ModeTest", "Candidate18Result", "ModeOffset",
     "CommonLyapunovResult", "ModeLyapunov", "DwellTimeResult", "test_candidate_18", "common_lyapunov_search",
-    "dwell_time", "evaluate_point", "ssc_goal_error", "mode_jacobian", "to_json", "QUANTITIES",
+    "dwell_time", "evaluate_point", "ssc_goal_error", "mode_jacobian", "to_json", "QUANTITIES", "SosRegion",
+    "NonExistenceWitness", "SosAttempt", "recheck_nonexistence",
 ]
 
 IV_PREC = 200  # bits of the interval re-evaluations
@@ -175,6 +195,19 @@ class CommonLyapunovResult:
     coordinates: tuple[str, ...]
     solver: str
     seconds: float
+    # ---- issue 4 section 4: the polynomial (exact recast) search; fields added, old ones unchanged
+    nonexistence: tuple[NonExistenceWitness, ...] = ()
+    polynomial_search: tuple[SosAttempt, ...] = ()  # one entry per degree tried
+    polynomial_verdict: str = ""  # certified / inconclusive / skipped (the verdict of the recast search)
+    polynomial_reason: str = ""
+    region: SosRegion | None = None
+    polynomial_coordinates: tuple[str, ...] = ()
+    V: str | None = None  # the certified common V (sympy text), if any
+    certificate: dict | None = None  # formcert-certificate/1 JSON of the common_lyapunov claim
+    side_certificates: tuple[dict, ...] = ()  # the two inclusion (sector) certificates
+    sector_K: Fraction | None = None
+    recast_residual: float | None = None  # recast vs the derived laws (float spot check)
+    produced_by: str = ""
 
 
 @dataclass(frozen=True)
@@ -206,6 +239,10 @@ class DwellTimeResult:
     statement: str
     scale: Fraction | None  # weight s of e_theta in the coordinates of the V_q
     seconds: float
+    #: which Lyapunov functions the bound uses (issue 4 section 4 asks; added field, old ones unchanged)
+    lyapunov_functions: str = ("quadratic V_q = x^T P_q x from exact Lyapunov equations of the Jacobians at x* "
+                               "(linearisation only); the polynomial (degree 2/4) per-mode functions of "
+                               "common_lyapunov_search are not used")
 
 
 def to_json(result: object) -> object:
@@ -883,13 +920,23 @@ COORDS = ("e_ik", "e_jk", "e_theta")
 
 def common_lyapunov_search(formation: Formation, degrees: tuple[int, ...] = (2, 4), follower: str | None = None,
                            v: Fraction | None = None, use_eq19: bool = True, modes: tuple[str, ...] | None = None,
-                           solver=None) -> CommonLyapunovResult:
-    """Shared-equilibrium test, then a common quadratic Lyapunov function for the modes' Jacobians at x*.
+                           solver=None, region: SosRegion | None = None,
+                           max_basis: int | None = 60) -> CommonLyapunovResult:
+    """Shared-equilibrium test, a common SOS Lyapunov function of the exact recast, and the linear parts.
 
-    Degree 2 is searched with :func:`verify.lmi.common_quadratic_lyapunov` (exact checker decides) on the
-    rational midpoints of the interval Jacobians at reference speed ``v`` (default midpoint of
-    ``[V_min, V_max]``), ``w = 0``. Higher degrees are not searched for linear modes (a homogeneous
-    polynomial common Lyapunov function of degree > 2 is not offered by the engine); they are reported so.
+    1. Every leader-following mode's field at x* is enclosed by intervals. If some mode provably moves x*,
+       no common Lyapunov function with its minimum at x* exists (``nonexistence`` holds the witnesses,
+       re-evaluable with :func:`recheck_nonexistence`); the polynomial search is then skipped (vacuous).
+    2. Otherwise the modes' exact polynomial recast (:func:`_polynomial_search`, SSC modes) is searched for
+       a common V of each degree in ``degrees`` (in order, stopping at the first certified one) on
+       ``region``; CERTIFIED only when :func:`proofs.checker.check_certificate` accepts the certificates.
+    3. As before, ``linear_parts``: a common quadratic V for the rational midpoints of the interval
+       Jacobians at ``v`` (default midpoint of ``[V_min, V_max]``), ``w = 0``, via
+       :func:`verify.lmi.common_quadratic_lyapunov` (degree 2 only; other degrees reported as not searched).
+
+    ``max_basis`` caps the size of sigma_0's basis per decrease identity (the SDP's cost); a degree whose
+    program is larger is skipped and reported so (``None``: no cap). On the SSC recast degree 2 has 27,
+    degree 4 has 83.
     """
     from verify.lmi import common_quadratic_lyapunov
     from verify.solvers import SolverOptions
@@ -938,8 +985,28 @@ def common_lyapunov_search(formation: Formation, degrees: tuple[int, ...] = (2, 
         else:
             linear.append((deg, Verdict.INCONCLUSIVE.value, "not searched: the engine has no common-V search of "
                            "this degree; irrelevant for the nonlinear modes when x* is not shared"))
+    region = region or SosRegion()
+    witnesses = _nonexistence(prob, offsets, v)
+    if witnesses:
+        why = (f"skipped: non-existence is proved ({len(witnesses)} witness(es)); a search could only fail")
+        poly = _PolySearch(Verdict.REFUTED, why, tuple(SosAttempt(d, "skipped", why) for d in degrees))
+    else:
+        poly = _polynomial_search(prob, list(use), region, degrees, solver, max_basis)
+        witnesses = poly.witnesses
+        verdict = poly.verdict
+        if poly.verdict is Verdict.INCONCLUSIVE:
+            reason = f"{reason}; polynomial search: {poly.reason}"
+        else:
+            reason = poly.reason
+    produced = (f"interval offsets at x* ({IV_PREC} bits, v = {v}, w = 0); polynomial search at degrees {degrees} "
+                f"on |e| <= {region.e_l}, cos e_theta >= {region.cos_min} with {solver.solver} "
+                "(V search, then verify.sos.certify_claim + proofs.checker); linear parts via verify.lmi")
+    searched = any(a.status != "skipped" for a in poly.attempts)
     return CommonLyapunovResult(verdict, reason, shared, tuple(offsets), goals, tuple(linear), P, v, COORDS,
-                                solver.solver, time.perf_counter() - t0)
+                                solver.solver, time.perf_counter() - t0, witnesses, poly.attempts,
+                                poly.verdict.value if searched else "skipped", poly.reason, region,
+                                SOS_STATES + SOS_PARAMS, poly.V, poly.certificate, poly.side_certificates,
+                                poly.sector_K, poly.recast_residual, produced)
 
 
 # ================================================================================================ dwell time
@@ -1093,3 +1160,524 @@ def dwell_time(formation: Formation, follower: str | None = None, modes: tuple[s
     return DwellTimeResult(Verdict.CERTIFIED, tau, mu, lam, tuple(results), vr, tuple(offsets), reason, statement,
                            scale, time.perf_counter() - t0)
 
+
+
+# ================================================================================================ common SOS search
+@dataclass(frozen=True)
+class SosRegion:
+    """Region of the polynomial common-Lyapunov search, around the desired point x*.
+
+    ``e_l``: radius [m] of the disc ``e_ik^2 + e_jk^2 <= e_l^2``; ``cos_min``: ``cos e_theta >= cos_min``
+    (``|e_theta| <= acos(cos_min)``). Both are exact rationals; the claim is stated on this region.
+    """
+
+    e_l: Fraction = Fraction(1, 20)
+    cos_min: Fraction = Fraction(49, 50)  # |e_theta| <= 0.2003 rad
+
+
+@dataclass(frozen=True)
+class NonExistenceWitness:
+    """Proof that no common Lyapunov function with its minimum at x* exists: ``mode`` moves x*.
+
+    ``x_star`` is the desired point (exact, shared errors); ``field_at_x_star`` the interval enclosure of
+    ``f_mode(x*)`` (``IV_PREC`` bits; component ``component`` excludes 0), re-evaluable with
+    :func:`recheck_nonexistence`. ``mode_equilibrium``: the mode's own equilibrium in shared errors (its
+    SBC goal: ``e_ik``, ``e_jk``, ``e_theta`` enclosures) when the mode runs an SBC, else None.
+    """
+
+    mode: str
+    controller: str
+    v: Fraction
+    x_star: tuple[Fraction, ...]
+    field_at_x_star: tuple[tuple[float, float], ...]
+    component: str
+    mode_equilibrium: tuple[tuple[float, float], ...] | None
+    desired_mode: str
+    argument: str
+    #: "moves_equilibrium" (f_mode(x*) != 0, the fields above) or "unstable_mode" (exact recast: gain <= 0)
+    kind: str = "moves_equilibrium"
+
+
+@dataclass(frozen=True)
+class SosAttempt:
+    """One degree of the polynomial common-Lyapunov search: how it was produced and what the checker said."""
+
+    degree: int
+    status: str  # "certified" | "infeasible" | "inconclusive" | "skipped" | "not needed"
+    reason: str
+    solver: str = ""
+    solver_statuses: tuple[str, ...] = ()
+    search_margin: float | None = None  # the decrease margin t of the V search (float, informative)
+    check_valid: bool | None = None  # proofs.checker.check_certificate on the common_lyapunov certificate
+    check_reason: str = ""
+    seconds: float = 0.0
+
+
+def recheck_nonexistence(formation: Formation, witness: NonExistenceWitness, follower: str | None = None,
+                         use_eq19: bool = True) -> bool:
+    """Re-evaluate a :class:`NonExistenceWitness` from scratch: True iff ``f_mode(x*)`` provably is not 0."""
+    prob, _ = _problem(formation, follower, use_eq19)
+    if witness.kind == "unstable_mode":
+        rc, _ = _ssc_recast(prob, [witness.mode])
+        return rc is not None and rc.gains[0][1] <= 0
+    off, _ = _jacobian(prob, witness.mode, witness.v, Fraction(0))
+    return any(o.a > 0 or o.b < 0 for o in off)
+
+
+def _nonexistence(prob: _Problem, offsets: list[ModeOffset], v: Fraction) -> tuple[NonExistenceWitness, ...]:
+    f = prob.formation
+    out = []
+    for o in offsets:
+        if not o.moves_equilibrium:
+            continue
+        comp = max(range(3), key=lambda k: min(abs(o.offset[k][0]), abs(o.offset[k][1])))
+        goal = None
+        g = _goal_error(prob, o.mode)
+        if g is not None:
+            ctrl = f.controller(f.mode(o.mode).controller_of(prob.follower))
+            # the SBC goal: its own separation exact (error 0), the other SSC separation off by g, e_theta = 0
+            goal = ((0.0, 0.0), g, (0.0, 0.0)) if ctrl.leader == prob.leaders[0] else (g, (0.0, 0.0), (0.0, 0.0))
+        argument = (f"x* = 0 (shared errors {COORDS}) is the equilibrium of the desired mode {f.desired_mode}; "
+                    f"{o.mode} moves it: d{COORDS[comp]}/dt at x* lies in [{o.offset[comp][0]:.6g}, "
+                    f"{o.offset[comp][1]:.6g}] (v = {v}, w = 0). If V(x*) = 0 < V(x) for x != x* and dV/dt <= 0 "
+                    f"along {o.mode} near x*, the {o.mode}-solution from x* (which leaves x*) would have "
+                    "0 < V(x(t)) <= V(x*) = 0: impossible. So no common Lyapunov function of any degree exists.")
+        out.append(NonExistenceWitness(o.mode, o.controller, v, (Fraction(0),) * 3, o.offset, COORDS[comp], goal,
+                                       f.desired_mode, argument))
+    return tuple(out)
+
+
+SOS_STATES = ("e_ik", "e_jk", "s_theta", "c_theta")
+SOS_PARAMS = ("g_x", "g_y")
+
+
+@dataclass(frozen=True)
+class _SscRecast:
+    """Exact polynomial data of the follower's SSC modes in shared errors (see :func:`_ssc_recast`)."""
+
+    B: tuple[Fraction, Fraction]  # C_j - C_i (exact)
+    L: tuple[Fraction, Fraction]  # l_ik^d, l_jk^d
+    sigma: int  # +1: follower point left of C_i -> C_j
+    d: Fraction
+    gains: tuple[tuple[str, Fraction], ...]  # mode -> k1 of its SSC
+
+
+def _exact_centres(prob: _Problem) -> dict[str, tuple[Fraction, Fraction]] | None:
+    """Leader centres at equilibrium from the config's exact decimals and degrees; None if irrational."""
+    from hybrid.derivation import exact_angle
+
+    f = prob.formation
+    desired = f.mode(f.desired_mode)
+    poses: dict[str, tuple[sp.Expr, sp.Expr]] = {f.reference.robot: (sp.Integer(0), sp.Integer(0))}
+
+    def place(robot):
+        if robot not in poses:
+            ctrl = f.controller(desired.controller_of(robot))
+            cx, cy = place(ctrl.leader)
+            a = exact_angle(ctrl.psi_d)  # the config's degrees as an exact multiple of pi
+            ld, d = (sp.Rational(str(to_fraction(x))) for x in (ctrl.l_d, f.robot(robot).d))
+            poses[robot] = (sp.nsimplify(cx + ld * sp.cos(a) - d), sp.nsimplify(cy + ld * sp.sin(a)))
+        return poses[robot]
+
+    out = {}
+    for leader in prob.leaders:
+        x, y = place(leader)
+        if not (x.is_Rational and y.is_Rational):
+            return None
+        out[leader] = (Fraction(int(x.p), int(x.q)), Fraction(int(y.p), int(y.q)))
+    return out
+
+
+def _ssc_recast(prob: _Problem, modes: list[str]) -> tuple[_SscRecast | None, str]:
+    f = prob.formation
+    gains = []
+    for m in modes:
+        ctrl = f.controller(f.mode(m).controller_of(prob.follower))
+        if not isinstance(ctrl, SSC):
+            return None, (f"{m} runs {ctrl.kind} {ctrl.name}: the polynomial recast covers SSC modes only (an SBC "
+                          "needs its raw bearing error, which is not a polynomial of the shared errors)")
+        if tuple(ctrl.leaders) != tuple(prob.leaders) or ctrl.l_d != prob.ssc.l_d or ctrl.side != prob.ssc.side:
+            return None, f"{m}: {ctrl.name} has other leaders, separations or side than the desired SSC"
+        gains.append((m, to_fraction(ctrl.k1)))
+    d = prob.d(prob.follower)
+    if d <= 0:
+        return None, "d = 0: the laws (3), (7) divide by d"
+    centres = _exact_centres(prob)
+    if centres is None:
+        return None, "the leaders' equilibrium centres are irrational (config angles not multiples of 90 deg)"
+    i, j = prob.leaders
+    B = (centres[j][0] - centres[i][0], centres[j][1] - centres[i][1])
+    L = (to_fraction(prob.ssc.l_d[0]), to_fraction(prob.ssc.l_d[1]))
+    return _SscRecast(B, L, 1 if prob.ssc.side == "left" else -1, d, tuple(gains)), ""
+
+
+def _ssc_pieces(rc: _SscRecast, variables: tuple[str, ...]):
+    """``(lam, N, Q)``: polynomials in ``e_ik, e_jk`` with ``G = (lam B + sigma N B_perp / sqrt(Q)) / b^2``.
+
+    ``G`` is the velocity of the follower's point relative to the leaders per unit gain: in every SSC mode
+    ``P' = k1 G(e)`` exactly (``rho_i . P' = l_ik l_ik'``, ``B . P' = l_ik l_ik' - l_jk l_jk'``), ``Q = eta^2``
+    with ``eta`` the height of the triangle over the base ``|B|`` (divided by ``|B|``).
+    """
+    from proofs.polynomial import Polynomial
+
+    one = Polynomial.constant(variables, 1)
+    ei, ej = Polynomial.variable(variables, "e_ik"), Polynomial.variable(variables, "e_jk")
+    b2 = rc.B[0] ** 2 + rc.B[1] ** 2
+    li, lj = one.scale(rc.L[0]) - ei, one.scale(rc.L[1]) - ej
+    alpha = (li * li - lj * lj + one.scale(b2)).scale(1 / (2 * b2))
+    lam = li * ei - lj * ej
+    N = li * ei - alpha * lam
+    Q = (li * li).scale(1 / b2) - alpha * alpha
+    return lam, N, Q, b2
+
+
+def _g_float(rc: _SscRecast, e_i: float, e_j: float) -> tuple[float, float]:
+    b2 = float(rc.B[0] ** 2 + rc.B[1] ** 2)
+    li, lj = float(rc.L[0]) - e_i, float(rc.L[1]) - e_j
+    alpha = (li * li - lj * lj + b2) / (2 * b2)
+    lam = li * e_i - lj * e_j
+    n = li * e_i - alpha * lam
+    eta = math.sqrt(li * li / b2 - alpha * alpha)
+    mu = rc.sigma * n / eta
+    bx, by = float(rc.B[0]), float(rc.B[1])
+    return (lam * bx - mu * by) / b2, (lam * by + mu * bx) / b2
+
+
+def _mode_fields(rc: _SscRecast, variables: tuple[str, ...], speeds: tuple[Fraction, Fraction]):
+    """Per mode and end speed ``v``: ``(e_ik', e_jk', s', c')``, ``e_theta' = -((v + k g_x) s + k g_y c) / d``.
+
+    Kinematics (1) of the follower's point: ``d w_k = -P'_x sin(theta_k) + P'_y cos(theta_k)`` with
+    ``theta_k = -e_theta`` (leaders' heading 0, ``w = 0``), ``P' = (v, 0) + k G``.
+    """
+    from proofs.polynomial import Polynomial
+
+    ei, ej, s, c, gx, gy = (Polynomial.variable(variables, n) for n in SOS_STATES + SOS_PARAMS)
+    one = Polynomial.constant(variables, 1)
+    out = []
+    for _, k in rc.gains:
+        for v in speeds:  # dV/dt is affine in v: both ends cover [V_min, V_max], also a time-varying v
+            eth = ((one.scale(v) + gx.scale(k)) * s + gy.scale(k) * c).scale(-1 / rc.d)
+            out.append((ei.scale(-k), ej.scale(-k), c * eth, -(s * eth)))
+    return tuple(out)
+
+
+def _recast_residual(prob: _Problem, rc: _SscRecast, samples: int = 8, seed: int = 0) -> float:
+    """Largest mismatch of the recast against :func:`_field` (the derived laws), at random points."""
+    rng = np.random.default_rng(seed)
+    A = prob.formation.assumptions
+    worst = 0.0
+    for _ in range(samples):
+        x = [float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.05, 0.05)), float(rng.uniform(-0.2, 0.2))]
+        v = float(rng.uniform(A.V_min, A.V_max))
+        gx, gy = _g_float(rc, x[0], x[1])
+        s, c = math.sin(x[2]), math.cos(x[2])
+        for m, k in rc.gains:
+            ref = _field(prob, _Float, m, x, v, 0.0)
+            kf = float(k)
+            mine = (-kf * x[0], -kf * x[1], -((v + kf * gx) * s + kf * gy * c) / float(rc.d))
+            worst = max(worst, max(abs(a - b) / (1 + abs(a)) for a, b in zip(ref, mine, strict=True)))
+    return worst
+
+
+def _short_up(x: float, den: int = 1000) -> Fraction:
+    return Fraction(math.ceil(x * den), den)
+
+
+def _short_down(x: float, den: int = 1000) -> Fraction:
+    return Fraction(math.floor(x * den), den)
+
+
+def _sector_claims(rc: _SscRecast, region: SosRegion):
+    """Two ``inclusion`` claims on the disc ``|e| <= e_l`` (states ``e_ik, e_jk``): ``Q >= Q_lo > 0`` and
+    ``Q lam^2 + N^2 <= K^2 b^2 Q |e|^2``, i.e. ``|G(e)| <= K |e|`` -- the sector the main claim assumes."""
+    from proofs.certificate import Claim, SystemSpec
+    from proofs.claims import InclusionClaimData
+    from proofs.polynomial import Polynomial
+
+    names = ("e_ik", "e_jk")
+    lam, N, Q, b2 = _ssc_pieces(rc, names)
+    ei, ej = Polynomial.variable(names, "e_ik"), Polynomial.variable(names, "e_jk")
+    r2 = ei * ei + ej * ej
+    a = float(region.e_l)
+    qmin, kmax = math.inf, 0.0
+    for rad in np.linspace(a / 8, a, 8):
+        for ang in np.linspace(0, 2 * math.pi, 48, endpoint=False):
+            x, y = rad * math.cos(ang), rad * math.sin(ang)
+            qmin = min(qmin, float(Q.evaluate({"e_ik": Fraction(x), "e_jk": Fraction(y)})))
+            g = _g_float(rc, x, y)
+            kmax = max(kmax, math.hypot(*g) / rad)
+    if not qmin > 0:
+        return None, None, None, "the SSC triangle degenerates on the region (Q <= 0)"
+    q_lo, K = _short_down(0.8 * qmin), _short_up(1.25 * kmax + 1e-3)
+    zero = Polynomial.zero(names)
+    system = SystemSpec(names, (), (zero, zero), (Fraction(0), Fraction(0)))
+    inner = r2 - region.e_l**2
+    c1 = Claim("inclusion", system, InclusionClaimData(inner, Polynomial.constant(names, q_lo) - Q))
+    c2 = Claim("inclusion", system, InclusionClaimData(inner, Q * lam * lam + N * N - (Q * r2).scale(K * K * b2)))
+    return (c1, c2), K, q_lo, ""
+
+
+def _gram_rows(rows, basis, g):
+    from verify.sos.program import _gram_block
+
+    return _gram_block(rows, basis, g)
+
+
+def _v_basis(variables, degree: int):
+    from proofs.polynomial import Polynomial, monomials_up_to_degree
+
+    ns = len(SOS_STATES)
+    monos = [m for m in monomials_up_to_degree(ns, degree) if 2 <= sum(m) <= degree]
+    pad = (0,) * (len(variables) - ns)
+    return monos, [Polynomial.monomial(variables, m + pad) for m in monos]
+
+
+def _sigma0_size(field, hyps, circle, variables, degree: int) -> int:
+    """Size of sigma_0's basis in the decrease identity of one field (the dominant cost of the SDP)."""
+    from proofs.polynomial import Polynomial
+    from verify.sos.program import SosOptions, choose_bases
+    from verify.sos.reductions import PsatzData
+
+    _, basis = _v_basis(variables, degree)
+    m_dist = sum((Polynomial.variable(variables, x) ** 2 for x in SOS_STATES), Polynomial.zero(variables))
+    lies = [-(b.lie_derivative(field, SOS_STATES)) for b in basis]
+    probe = sum(lies[1:], lies[0]) + m_dist
+    return len(choose_bases(PsatzData("size", variables, probe, m_dist, tuple(hyps), (circle,)), SosOptions()).sigma0)
+
+
+def _v_search(fields, hyps, circle, variables, degree: int, solver):
+    """Numeric search of V (degree ``degree``, shifted coordinates ``c -> 1 + c``): V - m SOS mod the circle,
+    ``-grad V . f_q - t m`` = SOS + sum SOS*hyp + free*circle for every field; maximise t <= 1.
+
+    Returns ``(coefficients by monomial or None, t, raw status)``. Nothing here is trusted.
+    """
+    import cvxpy as cp
+    import scipy.sparse as sps
+
+    from proofs.polynomial import Polynomial
+    from verify.solvers import SolveStatus, solve
+    from verify.sos.program import SosOptions, _poly_column, _Rows, choose_bases
+    from verify.sos.reductions import PsatzData
+
+    monos, basis = _v_basis(variables, degree)
+    m_dist = sum((Polynomial.variable(variables, x) ** 2 for x in SOS_STATES), Polynomial.zero(variables))
+    coef, t = cp.Variable(len(basis)), cp.Variable()
+    cons = [t <= 1]
+
+    def identity(lins, const, with_t, hypotheses, name):
+        rows = _Rows()
+        probe = sum(lins[1:], lins[0]) + m_dist
+        bases = choose_bases(PsatzData(name, variables, probe, m_dist, tuple(hypotheses), (circle,)), SosOptions())
+        cols = [_poly_column(rows, p) for p in lins]
+        blocks = [(bases.sigma0, _gram_rows(rows, bases.sigma0, None))]
+        hd = dict(hypotheses)
+        blocks += [(b, _gram_rows(rows, b, hd[n])) for n, b in bases.multipliers]
+        frees = []
+        for _, b in bases.free:
+            rr, cc, vv = [], [], []
+            for k, mono in enumerate(b):
+                for beta, co in circle[1].items():
+                    rr.append(rows(tuple(x + y for x, y in zip(mono, beta, strict=True))))
+                    cc.append(k)
+                    vv.append(float(co))
+            frees.append((b, (rr, cc, vv)))
+        cr, cv = _poly_column(rows, const)
+        n = len(rows.index)
+        lin = np.zeros((n, len(basis)))
+        for k, (r_, v_) in enumerate(cols):
+            np.add.at(lin[:, k], r_, v_)
+        cvec = np.zeros(n)
+        np.add.at(cvec, cr, cv)
+        lhs = lin @ coef + (cvec * t if with_t else cvec)
+        rhs = []
+        for b, (r_, c_, v_) in blocks:
+            if b:
+                q = cp.Variable((len(b), len(b)), PSD=True)
+                rhs.append(sps.csr_matrix((v_, (r_, c_)), shape=(n, len(b) ** 2)) @ cp.vec(q, order="F"))
+        for b, (r_, c_, v_) in frees:
+            rhs.append(sps.csr_matrix((v_, (r_, c_)), shape=(n, len(b))) @ cp.Variable(len(b)))
+        return lhs == cp.sum(rhs)
+
+    cons.append(identity(basis, -m_dist, False, (), "V_positive"))
+    for fq in fields:
+        lies = [-(b.lie_derivative(fq, SOS_STATES)) for b in basis]
+        cons.append(identity(lies, -m_dist, True, hyps, "decrease"))
+    # scale: V >= m fixes the scale from below, a trace bound from above (else t grows with V)
+    squares = [k for k, m in enumerate(monos) if sum(m) == 2 and max(m) == 2]
+    cons.append(sum(coef[k] for k in squares) <= 1000)
+    res = solve(cp.Problem(cp.Maximize(t), cons), solver)
+    if res.status is not SolveStatus.SOLVED or t.value is None:
+        return None, None, res.raw_status
+    return dict(zip(monos, np.asarray(coef.value, dtype=float), strict=True)), float(t.value), res.raw_status
+
+
+def _certify(claim, solver):
+    """:func:`verify.sos.certify.certify_claim`, but without the state-degree Newton restriction.
+
+    ``certify_claim`` restricts every multiplier to state degree ``>= (k_t - k_g)/2``; here the target has
+    terms of state degree 1 (``s g_y``) and the sector hypothesis needs a *constant* multiplier (an
+    S-procedure), so the restriction would make every program infeasible. The reduction only ever restricts
+    the search; the checker decides either way.
+    """
+    from proofs.certificate import Certificate
+    from proofs.checker import check_certificate
+    from proofs.claims import get_claim_kind
+    from verify.sos.certify import (
+        EPSILON_MAXIMIZE,
+        CertificationResult,
+        Timings,
+        equilibrium_shift,
+        provenance_for,
+        solve_obligation,
+    )
+    from verify.sos.program import SosOptions
+
+    t0 = time.perf_counter()
+    kind = get_claim_kind(claim.kind)
+    fails = kind.preconditions(claim.system, claim.data)
+    if fails:
+        return CertificationResult(Verdict.INCONCLUSIVE, claim, None, None, (), Timings(), "; ".join(fails),
+                                   solver.solver)
+    identities, attempts, statuses = [], [], []
+    for ob in kind.obligations(claim.system, claim.data):
+        att = solve_obligation(ob, solver, SosOptions(), EPSILON_MAXIMIZE, None, equilibrium_shift(claim), None)
+        attempts.append(att)
+        statuses += [p.backend.raw_status for p in att.programs]
+        if att.identity is None:
+            return CertificationResult(Verdict.INCONCLUSIVE, claim, None, None, tuple(attempts), Timings(),
+                                       f"{ob.name}: {att.reason}", solver.solver, tuple(statuses))
+        identities.append(att.identity)
+    timings = Timings(sum(a.build_seconds for a in attempts), sum(a.solve_seconds for a in attempts), 0.0,
+                      time.perf_counter() - t0)
+    cert = Certificate(claim, tuple(identities), provenance_for(solver, tuple(statuses), timings, None,
+                                                                {"produced_by": "verify.formation.switched"}))
+    check = check_certificate(cert)
+    verdict = Verdict.CERTIFIED if check.valid else Verdict.INCONCLUSIVE
+    why = "" if check.valid else f"checker rejected {check.failing_identity}: {check.reason}"
+    return CertificationResult(verdict, claim, cert, check, tuple(attempts), timings, why, solver.solver,
+                               tuple(statuses))
+
+
+@dataclass(frozen=True)
+class _PolySearch:
+    verdict: Verdict
+    reason: str
+    attempts: tuple[SosAttempt, ...]
+    V: str | None = None
+    certificate: dict | None = None
+    side_certificates: tuple[dict, ...] = ()
+    sector_K: Fraction | None = None
+    q_lo: Fraction | None = None
+    recast_residual: float | None = None
+    witnesses: tuple[NonExistenceWitness, ...] = ()
+
+
+def _polynomial_search(prob: _Problem, modes: list[str], region: SosRegion, degrees: tuple[int, ...],
+                       solver, max_basis: int | None = 60) -> _PolySearch:
+    """Common SOS Lyapunov function of the exact recast of ``modes`` (all SSC modes sharing x*).
+
+    System (states ``e_ik, e_jk, s_theta, c_theta``, ``(s, c) = (sin, cos) e_theta``, parameters
+    ``g_x, g_y``): mode q at end speed v is ``e' = -k_q e``, ``e_theta' = -((v + k_q g_x) s + k_q g_y c)/d``
+    with ``g = G(e)`` the unit-gain velocity of the follower's point (exact, see :func:`_ssc_pieces`). The
+    claim lets ``g`` range over the sector ``|g| <= K |e|``; two ``inclusion`` certificates prove that the
+    true ``G(e)`` lies in it on the disc. CERTIFIED only when the checker accepts all three certificates.
+    A mode with ``k_q <= 0`` proves non-existence (REFUTED, ``kind="unstable_mode"`` witness).
+    """
+    from proofs.certificate import AngleRecast, Claim, SystemSpec, certificate_to_json
+    from proofs.checker import check_certificate
+    from proofs.claims import CommonLyapunovClaimData
+    from proofs.polynomial import Polynomial
+
+    rc, why = _ssc_recast(prob, modes)
+    if rc is None:
+        return _PolySearch(Verdict.INCONCLUSIVE, why, tuple(SosAttempt(d, "skipped", why) for d in degrees))
+    unstable = [(m, k) for m, k in rc.gains if k <= 0]
+    if unstable:
+        wits = tuple(NonExistenceWitness(
+            m, prob.formation.mode(m).controller_of(prob.follower), Fraction(0), (Fraction(0),) * 3,
+            ((0.0, 0.0),) * 3, "e_ik", None, prob.formation.desired_mode,
+            f"in {m} the exact recast gives e_ik' = -k e_ik, e_jk' = -k e_jk with k = {k} <= 0: x* is not "
+            "asymptotically stable in this mode (e grows like exp(-k t)), so no function with V(x*) = 0 < V(x) and "
+            "dV/dt <= -eps |x - x*|^2 along it exists, common or not.", "unstable_mode") for m, k in unstable)
+        why = f"skipped: non-existence is proved ({', '.join(m for m, _ in unstable)}: gain <= 0)"
+        return _PolySearch(Verdict.REFUTED, "no common Lyapunov function: " + "; ".join(w.argument for w in wits),
+                           tuple(SosAttempt(d, "skipped", why) for d in degrees), witnesses=wits)
+    residual = _recast_residual(prob, rc)
+    if residual > 1e-9:
+        why = f"the recast disagrees with the derived laws (relative residual {residual:.3g})"
+        return _PolySearch(Verdict.INCONCLUSIVE, why, tuple(SosAttempt(d, "skipped", why) for d in degrees),
+                           recast_residual=residual)
+    side, K, q_lo, why = _sector_claims(rc, region)
+    if side is None:
+        return _PolySearch(Verdict.INCONCLUSIVE, why, tuple(SosAttempt(d, "skipped", why) for d in degrees),
+                           recast_residual=residual)
+    side_res = [_certify(c, solver) for c in side]
+    side_json = tuple(certificate_to_json(r.certificate) for r in side_res if r.certificate is not None)
+    if any(r.verdict is not Verdict.CERTIFIED for r in side_res):
+        why = "sector |G(e)| <= K|e| not certified: " + "; ".join(r.reason for r in side_res if r.reason)
+        return _PolySearch(Verdict.INCONCLUSIVE, why, tuple(SosAttempt(d, "skipped", why) for d in degrees),
+                           side_certificates=side_json, sector_K=K, q_lo=q_lo, recast_residual=residual)
+    variables = SOS_STATES + SOS_PARAMS
+    A = prob.formation.assumptions
+    ga = K * region.e_l
+    fields = _mode_fields(rc, variables, (to_fraction(A.V_min), to_fraction(A.V_max)))
+    system = SystemSpec(SOS_STATES, SOS_PARAMS, fields[0], (Fraction(0), Fraction(0), Fraction(0), Fraction(1)),
+                        ((-ga, ga), (-ga, ga)), (AngleRecast("e_theta", "s_theta", "c_theta"),))
+    P = {n: Polynomial.variable(variables, n) for n in variables}
+    one = Polynomial.constant(variables, 1)
+    e2 = P["e_ik"] ** 2 + P["e_jk"] ** 2
+    region_polys = (("region_disc", one.scale(region.e_l**2) - e2), ("region_heading", P["c_theta"] - region.cos_min),
+                    ("region_sector", e2.scale(K * K) - P["g_x"] ** 2 - P["g_y"] ** 2))
+    # the numeric V search runs with the equilibrium at the origin (c -> 1 + c) like the certifier
+    up = {"c_theta": P["c_theta"] + 1}
+    down = {"c_theta": P["c_theta"] - 1}
+    sfields = [tuple(x.substitute(up) for x in fq) for fq in fields]
+    box = tuple((f"box_{p}", (P[p] - lo) * (one.scale(hi) - P[p])) for p, (lo, hi) in
+                zip(SOS_PARAMS, system.parameter_box, strict=True))
+    shyps = tuple((n, g.substitute(up)) for n, g in region_polys + box)
+    circle = ("circle_e_theta", (P["s_theta"] ** 2 + P["c_theta"] ** 2 - 1).substitute(up))
+    attempts: list[SosAttempt] = []
+    for k, deg in enumerate(degrees):
+        t0 = time.perf_counter()
+        size = _sigma0_size(sfields[0], shyps, circle, variables, deg)
+        if max_basis is not None and size > max_basis:
+            attempts.append(SosAttempt(deg, "skipped", f"program too large for the budget: sigma_0 basis {size} > "
+                                       f"max_basis = {max_basis} per mode and end speed (raise max_basis; minutes "
+                                       "on one core)", solver.solver))
+            continue
+        coeffs, t, raw = _v_search(sfields, shyps, circle, variables, deg, solver)
+        if coeffs is None or t is None or t <= 1e-7:
+            status = "infeasible" if coeffs is not None or "nfeasible" in raw else "inconclusive"
+            why = (f"no V of degree {deg} with margin > 0 (search margin {t})" if coeffs is not None else
+                   f"V search: solver status {raw}")
+            attempts.append(SosAttempt(deg, status, why, solver.solver, (raw,), t, None, "",
+                                       time.perf_counter() - t0))
+            continue
+        pad = (0,) * len(SOS_PARAMS)
+        V = Polynomial(variables, {m + pad: Fraction(round(c * 2**20), 2**20) for m, c in coeffs.items()})
+        V = V.substitute(down)
+        claim = Claim("common_lyapunov", system, CommonLyapunovClaimData(V, fields, region_polys))
+        res = _certify(claim, solver)
+        check = check_certificate(res.certificate) if res.certificate is not None else None
+        ok = res.verdict is Verdict.CERTIFIED and check is not None and check.valid
+        attempts.append(SosAttempt(deg, "certified" if ok else "inconclusive",
+                                   "checker accepted the common_lyapunov certificate" if ok else res.reason,
+                                   solver.solver, (raw, *res.solver_statuses), t,
+                                   None if check is None else check.valid, "" if check is None else check.reason,
+                                   time.perf_counter() - t0))
+        if ok:
+            attempts += [SosAttempt(d, "not needed", f"certified at degree {deg}") for d in degrees[k + 1:]]
+            return _PolySearch(Verdict.CERTIFIED,
+                               f"common Lyapunov function of degree {deg} certified for modes {', '.join(modes)} "
+                               "(checker accepted it and both sector certificates); LOCAL: on the region, leaders at "
+                               "their equilibrium, w = 0, any v(t) in [V_min, V_max]",
+                               tuple(attempts), str(V.to_sympy()), certificate_to_json(res.certificate), side_json,
+                               K, q_lo, residual)
+    tried = ", ".join(str(a.degree) for a in attempts if a.status != "skipped")
+    if not tried:
+        why = "no degree searched: " + "; ".join(a.reason for a in attempts)
+    elif all(a.status in ("infeasible", "skipped") for a in attempts):
+        why = f"none found at degrees {tried} (not a proof of non-existence)"
+    else:
+        why = f"none certified at degrees {tried}: " + "; ".join(f"{a.degree}: {a.reason}" for a in attempts)
+    return _PolySearch(Verdict.INCONCLUSIVE, why, tuple(attempts), None, None, side_json, K, q_lo, residual)

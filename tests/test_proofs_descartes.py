@@ -1,0 +1,42 @@
+"""The exact fast path of the one-angle claims: Descartes' rule after a Moebius map, against root counting."""
+
+from __future__ import annotations
+
+import random
+from fractions import Fraction
+
+import sympy as sp
+
+from proofs.formation_claims import positive_by_descartes
+
+
+def _truly_positive(coeffs, lo, hi) -> bool:
+    t = sp.Symbol("t")
+    p = sp.Poly(sum(c * t**k for k, c in enumerate(coeffs)), t)
+    a, b = sp.Rational(lo.numerator, lo.denominator), sp.Rational(hi.numerator, hi.denominator)
+    if p.degree() > 0 and p.count_roots(a, b):
+        return False
+    return p.eval((a + b) / 2) > 0
+
+
+def test_descartes_never_claims_a_polynomial_positive_that_is_not():
+    rng = random.Random(0)
+    decided = 0
+    for _ in range(1500):
+        n = rng.randint(0, 8)
+        coeffs = [rng.randint(-20, 20) for _ in range(n + 1)]
+        coeffs[-1] = coeffs[-1] or 1
+        lo = Fraction(rng.randint(-10, 10), 7)
+        hi = lo + Fraction(rng.randint(1, 10), 5)
+        if positive_by_descartes(coeffs, lo, hi):
+            decided += 1
+            assert _truly_positive(coeffs, lo, hi), (coeffs, lo, hi)
+    assert decided > 300  # the fast path does decide a good share
+
+
+def test_descartes_respects_the_closed_interval():
+    # t^2 - 1 vanishes at t = 1: not positive on [1, 2] (closed), positive on [1 + 1/100, 2]
+    assert not positive_by_descartes([-1, 0, 1], Fraction(1), Fraction(2))
+    assert positive_by_descartes([-1, 0, 1], Fraction(101, 100), Fraction(2))
+    # a double root inside: (t - 1/2)^2 + 0 is not positive on [0, 1]
+    assert not positive_by_descartes([1, -4, 4], Fraction(0), Fraction(1))
