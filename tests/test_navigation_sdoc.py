@@ -317,3 +317,7 @@ def test_composition_reports_reach_and_backchain(tmp_path):
     nav = next(c for c in out["controllers"] if c["name"] == "NAV3")
     assert nav["reach"]["time"] == pytest.approx(step["time"])
     json.dumps(out)  # serialisable
+    from verify.commands.check_composition import format_report
+
+    text = format_report(report)
+    assert f"R3: NAV3       reaches range (nearest leader within r2 = 3) within {step['time']:.1f} s" in text

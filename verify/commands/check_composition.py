@@ -81,6 +81,13 @@ def format_report(report) -> str:
     for robot, paths in report.paths.items():
         for c, path in paths.items():
             out.append(f"  {robot}: {c:10s} {' > '.join(path) if path else 'no certified path'}")
+    for robot, step in getattr(report, "reach", {}).items():
+        if step.get("time") is not None:
+            head = f"reaches range ({step['goal']}) within {step['time']:.1f} s from {step['from']}"
+        else:
+            head = f"reach not certified ({step['verdict']})"
+        out.append(f"  {robot}: {step['controller']:10s} {head}; then the rules hand over (range does not imply a "
+                   f"certified domain)")
     if report.switched:
         out.append("")
         out.append("switched stability")
