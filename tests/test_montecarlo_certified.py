@@ -142,6 +142,21 @@ def test_cli_same_results_in_process_and_on_workers(reduced_config, composition_
     assert "montecarlo" in ja["timings"]
 
 
+def test_the_same_campaign_on_a_local_dask_cluster(reduced_config, composition_file, tmp_path):
+    """Issue 7: in-process, 2 local workers and a LocalCluster of 2 workers give identical reports."""
+    distributed = pytest.importorskip("distributed")
+    common = ["montecarlo", str(reduced_config), "-n", "16", "--seed", "9", "--controller", "SB12",
+              "--composition", str(composition_file), "--duration", "6", "--chunk-size", "4", "--no-progress"]
+    outs = {name: tmp_path / f"{name}.json" for name in ("inprocess", "pool", "dask")}
+    assert main(common + ["--json", str(outs["inprocess"])]) == 0
+    assert main(common + ["--json", str(outs["pool"]), "--workers", "2"]) == 0
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1, dashboard_address=None) as c:
+        assert main(common + ["--json", str(outs["dask"]), "--scheduler", c.scheduler_address]) == 0
+    reports = {name: json.loads(path.read_text())["controllers"] for name, path in outs.items()}
+    assert reports["inprocess"] == reports["pool"] == reports["dask"]
+    assert reports["dask"][0]["runs"] == 16 and reports["dask"][0]["alarm_count"] == 0
+
+
 def test_cli_bad_composition(reduced_config, tmp_path):
     cfg = str(reduced_config)
     assert main(["montecarlo", cfg, "--composition", str(tmp_path / "none.json")]) == 2
