@@ -511,8 +511,7 @@ def _certify_input_limits(robot, model: InternalModel, rho: Fraction) -> tuple[l
         p = model.polynomial(model.follower_inputs[k])
         name = ("v", "w")[k]
         bound = to_fraction(limit)
-        for sign, tag in ((1, "max"), (-1, "min")):
-            q = p * sign if sign > 0 else -p
+        for q, tag in ((p, "max"), (-p, "min")):
             if scaled:
                 checks.append((f"limit_{name}_{tag}", q - scale * Polynomial.constant(q.variables, bound),
                                Fraction(0), limit))
@@ -523,8 +522,7 @@ def _certify_input_limits(robot, model: InternalModel, rho: Fraction) -> tuple[l
         r = certify_claim(Claim("angle_bound", model.system, AngleBoundData(p, upper, rho)))
         if r.verdict is not Verdict.CERTIFIED:
             which = "speed" if "_v_" in name else "turn rate"
-            return [], (f"the domain needs a {which} beyond the robot's limit {limit:g} (the certificates are for "
-                        f"the unsaturated loop): {r.reason[:120]}")
+            return [], f"the domain needs a {which} beyond the robot's limit {limit:g}: {r.reason[:120]}"
         certs.append((name, r.certificate))
     return certs, ""
 
