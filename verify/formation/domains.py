@@ -201,23 +201,17 @@ def _certify_band(model: InternalModel, inner: float, outer: float, back_off) ->
 
 def _certify_envelope(model: InternalModel, rho: Fraction, back_off) -> tuple[Envelope | None, list, str]:
     """Certified bounds on the follower's (v, w) over its goal: ``angle_bound`` claims, exact."""
-    v_expr, w_expr = model.follower_inputs
-    import sympy as sp
-
-    from .internal import E
-
-    syms = [E] + [sp.Symbol(p, real=True) for p in model.parameters]
-    fv, fw = sp.lambdify(syms, v_expr, "numpy"), sp.lambdify(syms, w_expr, "numpy")
+    fv, fw, _ = _input_functions(model.follower_inputs, None, model.parameters)
     e_max = math.acos(1 - float(rho))
-    es = np.linspace(-e_max, e_max, 2001)
-    vmin, vmax, wabs = np.inf, -np.inf, 0.0
-    for vert in vertices(model.box):
-        p = [float(x) for x in vert]
-        v = np.broadcast_to(fv(es, *p), es.shape)
-        w = np.broadcast_to(fw(es, *p), es.shape)
-        vmin, vmax, wabs = min(vmin, v.min()), max(vmax, v.max()), max(wabs, np.abs(w).max())
+    es = np.linspace(-e_max, e_max, 2001)[:, None]
+    verts = np.array([[float(x) for x in v] for v in vertices(model.box)])
+    cols = [verts[:, k][None, :] for k in range(verts.shape[1])]
+    shape = (len(es), len(verts))  # every vertex at once: the numeric guess the exact claims then prove
+    v = np.broadcast_to(fv(es, *cols), shape)
+    w = np.broadcast_to(fw(es, *cols), shape)
+    vmin, vmax, wabs = float(v.min()), float(v.max()), float(np.abs(w).max())
     certs = []
-    v_poly, w_poly = model.polynomial(v_expr), model.polynomial(w_expr)
+    v_poly, w_poly = (model.polynomial(x) for x in model.follower_inputs)
     for margin in back_off:
         pad = margin * max(1.0, abs(vmax), wabs)
         bounds = {"v_max": (v_poly, _short(vmax + pad, True)), "v_min": (-v_poly, _short(-(vmin - pad), True)),
