@@ -156,7 +156,7 @@ def test_tiny_d_changes_the_witnesses_as_predicted(formation):
     if t.witness is not None:
         assert t.witness.value == pytest.approx(lo**2 / 4, rel=0.05)
     # ... but the V4 claim still fails away from the goal: l13 = 0.2, psi13 = psi13^d, e_theta = 0
-    psi19 = Fraction(sw._eq19(sw._problem(f, None, True)[0])).limit_denominator(10**12)
+    psi19 = Fraction(sw.eq19_bearing(sw.follower_problem(f, None, True)[0])).limit_denominator(10**12)
     pt = {"l": Fraction(1, 5), "psi": psi19, "e_theta": Fraction(0), "v": Fraction(1, 2), "w": Fraction(0)}
     enc = sw.evaluate_point(f, "q1", pt)
     assert enc["e_jk*de_jk/dt"][0] > 0.02  # l23 decreases away from l23^d = 1 (e4 > 0, l23' < 0)
@@ -300,13 +300,13 @@ def test_sign_flipped_gain_not_certified(two_ssc):
     assert sw.recheck_nonexistence(f, w) and not sw.recheck_nonexistence(two_ssc, w)
     assert all(a.status == "skipped" for a in r.polynomial_search)
     # and the degree-2 search itself finds nothing for the mutated modes (margin < 0): no certificate either way
-    prob, _ = sw._problem(f, None, True)
-    rc, _ = sw._ssc_recast(prob, ["q1", "q2"])
+    prob, _ = sw.follower_problem(f, None, True)
+    rc, _ = sw.ssc_recast(prob, ["q1", "q2"])
     from proofs.polynomial import Polynomial
 
     V = sw.SOS_STATES + sw.SOS_PARAMS
     P = {n: Polynomial.variable(V, n) for n in V}
-    fields = sw._mode_fields(rc, V, (Fraction(9, 20), Fraction(11, 20)))
+    fields = sw.mode_fields(rc, V, (Fraction(9, 20), Fraction(11, 20)))
     up = {"c_theta": P["c_theta"] + 1}
     one = Polynomial.constant(V, 1)
     e2 = P["e_ik"] ** 2 + P["e_jk"] ** 2
@@ -314,17 +314,17 @@ def test_sign_flipped_gain_not_certified(two_ssc):
             ("sector", e2.scale(4) - P["g_x"] ** 2 - P["g_y"] ** 2))
     from verify.solvers import SolverOptions
 
-    coeffs, t, _ = sw._v_search([tuple(x.substitute(up) for x in fq) for fq in fields],
-                                tuple((n, g.substitute(up)) for n, g in hyps),
-                                ("circle", (P["s_theta"] ** 2 + P["c_theta"] ** 2 - 1).substitute(up)), V, 2,
-                                SolverOptions())
+    coeffs, t, _ = sw.v_search([tuple(x.substitute(up) for x in fq) for fq in fields],
+                               tuple((n, g.substitute(up)) for n, g in hyps),
+                               ("circle", (P["s_theta"] ** 2 + P["c_theta"] ** 2 - 1).substitute(up)), V, 2,
+                               SolverOptions())
     assert coeffs is None or t < 0
 
 
 def test_sbc_modes_sharing_nothing_not_recast(formation):
     """The recast covers SSC modes; asking it about an SBC mode is reported, never certified."""
-    prob, _ = sw._problem(formation, None, True)
-    rc, why = sw._ssc_recast(prob, ["q1", "q3"])
+    prob, _ = sw.follower_problem(formation, None, True)
+    rc, why = sw.ssc_recast(prob, ["q1", "q3"])
     assert rc is None and "SSC modes only" in why
 
 
