@@ -66,9 +66,9 @@ def montecarlo_chunk(quick: bool, composition: str | None = None) -> None:
 
     from hybrid.config import load_config
     from sim.batch import SimulationOptions, simulate
-    from sim.certified_regions import certified_campaign, load_composition
-    from sim.montecarlo import MonteCarloOptions, _ChunkPayload, _montecarlo_chunk, validity_box
+    from sim.montecarlo import ChunkPayload, MonteCarloOptions, montecarlo_chunk, validity_box
     from verify.campaign import plan_chunks as plan
+    from verify.crosscheck.certified_regions import certified_campaign, load_composition
 
     root = Path(__file__).resolve().parents[1]
     formation = load_config(root / "examples" / "three_robots.yaml")
@@ -81,11 +81,11 @@ def montecarlo_chunk(quick: bool, composition: str | None = None) -> None:
         region, setup = regions["SB13"], setups["SB13"]
     else:  # no stored report: the validity box and the config's inputs (the simulator's work is the same)
         region, setup = validity_box(formation, ctrl), None
-    payload = _ChunkPayload(formation, "SB13", region, validity_box(formation, ctrl), setup, opts)
+    payload = ChunkPayload(formation, "SB13", region, validity_box(formation, ctrl), setup, opts)
     chunk = plan(runs, runs, seed=1)[0]
-    _montecarlo_chunk(plan(4, 4, seed=2)[0], payload)  # compile / warm up
+    montecarlo_chunk(plan(4, 4, seed=2)[0], payload)  # compile / warm up
     c0 = time.process_time()
-    _montecarlo_chunk(chunk, payload)
+    montecarlo_chunk(chunk, payload)
     mc_cpu = time.process_time() - c0
     copies = 2 * runs
     steps = int(round(duration * formation.sensors.rate))

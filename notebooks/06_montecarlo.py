@@ -17,7 +17,7 @@
 # `verify check-composition` certifies, per controller, a **domain** (invariant: outputs in a box,
 # `|e_theta| <= E_theta`) and a **goal** (reached from the domain), assuming the leaders sit in
 # their own certified goals and the reference's inputs satisfy `v ∈ [V_min, V_max]`, `|w| <= W_max`.
-# `sim.montecarlo.run_montecarlo` checks that empirically: initial states drawn in the certified
+# `verify.crosscheck.montecarlo.run_montecarlo` checks that empirically: initial states drawn in the certified
 # domain and in a box twice as wide around it, the leaders drawn in their goals, the reference's
 # inputs drawn piecewise constant inside the assumptions (and the config's own), each run simulated
 # once with the true state and once with the EKF in the loop (camera model, noise).
@@ -46,8 +46,9 @@ from IPython.display import Markdown, display
 
 import hybrid
 from hybrid.config import load_config
-from sim.certified_regions import certified_campaign, certify_in_process
-from sim.montecarlo import MonteCarloOptions, reproduce_alarm, run_montecarlo
+from sim.montecarlo import MonteCarloOptions, reproduce_alarm
+from verify.crosscheck.certified_regions import certified_campaign, certify_in_process
+from verify.crosscheck.montecarlo import run_montecarlo
 
 T_START = time.perf_counter()
 ROOT = Path(hybrid.__file__).resolve().parents[1]

@@ -41,7 +41,7 @@ from .obstacles import nearest_obstacle, obstacle_distance
 from .sensors import observe_pairs
 from .supervisor import ChatterEvent, SingularityEvent, Supervisor, SupervisorOptions, SwitchEvent
 
-__all__ = ["SimulationOptions", "SimulationResult", "simulate", "initial_poses", "versions"]
+__all__ = ["SimulationOptions", "SimulationResult", "simulate", "initial_poses", "versions", "ekf_pairs"]
 
 
 def versions() -> dict[str, str]:
@@ -148,6 +148,24 @@ def initial_poses(formation: Formation, n_copies: int = 1) -> np.ndarray:
     return np.repeat(base[None], n_copies, axis=0)
 
 
+def ekf_pairs(formation: Formation, followers=None) -> list[tuple[int, int]]:
+    """The simulator's EKF pairs ``(leader index, follower index)`` in its order (palette-driven).
+
+    ``followers`` are the follower robots in the supervisor's order (default ``formation.followers``, which
+    is the supervisor's).
+    """
+    index = {r.name: k for k, r in enumerate(formation.robots)}
+    if followers is None:
+        followers = formation.followers
+    pairs: list[tuple[int, int]] = []
+    for robot in followers:
+        for ld in (ld for c in formation.palette(robot) for ld in c.leaders):
+            p = (index[ld], index[robot])
+            if p not in pairs:
+                pairs.append(p)
+    return pairs
+
+
 class _Plan:
     """Index tables precomputed from the formation (no per-step dictionary lookups of names)."""
 
@@ -166,13 +184,7 @@ class _Plan:
         self.follower_pos = {n: f for f, n in enumerate(self.followers)}
         palette_edges = [(ld, c.robot) for c in formation.controllers for ld in c.leaders]
         self.order = [r for r in _toposort(names, palette_edges) if r != formation.reference.robot]
-        pairs: list[tuple[int, int]] = []
-        for robot in self.followers:
-            leaders = [ld for c in formation.palette(robot) for ld in c.leaders]
-            for ld in leaders:
-                p = (self.index[ld], self.index[robot])
-                if p not in pairs:
-                    pairs.append(p)
+        pairs = ekf_pairs(formation, self.followers)
         self.pairs = pairs
         self.pair_index = {p: k for k, p in enumerate(pairs)}
         self.pair_leader = np.array([p[0] for p in pairs], dtype=int)

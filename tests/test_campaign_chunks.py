@@ -7,8 +7,8 @@ import argparse
 import numpy as np
 import pytest
 
-from hybrid.errors import InputError
 from verify.campaign import (
+    CampaignInputError,
     DaskExecutor,
     InProcessExecutor,
     ProcessPoolExecutor,
@@ -79,7 +79,7 @@ def test_make_executor_follows_the_cli_flags():
     dask = make_executor(None, "tcp://127.0.0.1:1")  # connects lazily
     assert isinstance(dask, DaskExecutor) and "tcp://127.0.0.1:1" in dask.description
     for workers, scheduler in [(2, "tcp://127.0.0.1:1"), (0, None), (-2, None), (None, " ")]:
-        with pytest.raises(InputError):
+        with pytest.raises(CampaignInputError):
             make_executor(workers, scheduler)
 
 
@@ -94,5 +94,5 @@ def test_executor_flags_on_a_parser():
 
 def test_an_unreachable_scheduler_is_a_bad_flag():
     executor = DaskExecutor("tcp://127.0.0.1:9", connect_timeout=1)
-    with pytest.raises(InputError, match="cannot connect"):
+    with pytest.raises(CampaignInputError, match="cannot connect"):
         executor.client  # noqa: B018 - connecting is the point

@@ -18,7 +18,9 @@ import pytest
 import yaml
 
 from hybrid.config import load_config
-from sim.certified_regions import (
+from sim.montecarlo import MonteCarloOptions, relative_state, reproduce_alarm
+from verify.cli import main
+from verify.crosscheck.certified_regions import (
     CertifiedSets,
     CompositionFileError,
     certified_campaign,
@@ -28,8 +30,7 @@ from sim.certified_regions import (
     reference_inputs,
     widened,
 )
-from sim.montecarlo import MonteCarloOptions, relative_state, reproduce_alarm, run_montecarlo
-from verify.cli import main
+from verify.crosscheck.montecarlo import run_montecarlo
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

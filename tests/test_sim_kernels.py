@@ -11,7 +11,7 @@ import pytest
 from hybrid.config import load_config
 from hybrid.formation import Hold, PolygonObstacle
 from sim.batch import SimulationOptions, initial_poses, simulate
-from sim.montecarlo import _with_reference
+from sim.montecarlo import with_reference
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -108,7 +108,7 @@ def test_a_copy_does_not_depend_on_its_batch():
 def test_per_copy_references_and_ekf_copies_match_separate_runs():
     f = load_config(EXAMPLES / "three_robots.yaml")
     fixed = (("R2", "SB12"), ("R3", "SB13"))
-    turn = _with_reference(f, [(1.0, 0.45, 0.05), (None, 0.55, -0.1)])
+    turn = with_reference(f, [(1.0, 0.45, 0.05), (None, 0.55, -0.1)])
     poses0 = _perturbed(f, 4, seed=4, spread=0.05)
     opts = SimulationOptions(n_copies=4, seed=2, duration=2.0, fixed_controllers=fixed)
     mixed = simulate(f, opts, poses0=poses0, references=[f.reference, turn.reference],

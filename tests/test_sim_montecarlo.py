@@ -10,32 +10,28 @@ import numpy as np
 import pytest
 
 from hybrid.config import load_config
+from sim.certificate_regions import region_from_certificate
 from sim.montecarlo import (
-    BoxRegion,
     MonteCarloOptions,
-    Region,
-    RegionFileError,
-    SublevelRegion,
     default_region,
-    load_region,
     place_initial_states,
-    region_from_certificate,
     relative_state,
     reproduce_alarm,
-    run_montecarlo,
 )
+from sim.regions import BoxRegion, RegionFileError, SampleRegion, SublevelRegion, load_region
 from verify.cli import main
+from verify.crosscheck.montecarlo import run_montecarlo
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
 
 def test_box_and_sublevel_regions():
     box = BoxRegion(("a", "b"), (0.0, -1.0), (2.0, 1.0))
-    assert isinstance(box, Region) and box.volume() == pytest.approx(4.0)
+    assert isinstance(box, SampleRegion) and box.volume() == pytest.approx(4.0)
     pts = box.sample(np.random.default_rng(0), 500)
     assert box.contains(pts).all() and not box.contains(np.array([2.5, 0.0]))
     disc = SublevelRegion(("a", "b"), lambda x: (x[..., 0] - 1) ** 2 + x[..., 1] ** 2, 1.0, (0.0, -1.0), (2.0, 1.0))
-    assert isinstance(disc, Region)
+    assert isinstance(disc, SampleRegion)
     assert disc.contains(disc.sample(np.random.default_rng(1), 300)).all()
     assert disc.volume() == pytest.approx(math.pi, rel=0.02)
     wide = box.scaled(2.0, floor=[0.5, -np.inf])

@@ -91,6 +91,16 @@ def build_parser(verb: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _bad_input(exc: ValueError) -> bool:
+    """The model's :class:`InputError` or the campaign engine's ``CampaignInputError`` (not a bug).
+
+    The campaign's class is looked up among the loaded modules: importing it here would load numpy at
+    start-up, and it cannot have been raised if its module was never imported.
+    """
+    campaign = sys.modules.get("verify.campaign.errors")
+    return isinstance(exc, InputError) or (campaign is not None and isinstance(exc, campaign.CampaignInputError))
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(_verb_of(argv))
@@ -100,7 +110,9 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         return int(args._run(args))
-    except InputError as exc:  # one line per problem (a config error can carry several)
+    except ValueError as exc:  # bad input: one line per problem (a config error can carry several)
+        if not _bad_input(exc):
+            raise
         for line in str(exc).splitlines() or [type(exc).__name__]:
             sys.stderr.write(f"error: {line}\n")
         return 2

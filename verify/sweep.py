@@ -679,8 +679,9 @@ def evaluate_point(chunk, payload: SweepPayload) -> PointResult:
 
 def _montecarlo(formation, report, runs: int, duration: float, seed: int) -> dict:
     """Monte Carlo cross-check of the point's certified domains (in this worker, in-process)."""
-    from sim.certified_regions import certified_campaign, sets_from_results
-    from sim.montecarlo import MonteCarloOptions, run_montecarlo
+    from sim.montecarlo import MonteCarloOptions
+    from verify.crosscheck.certified_regions import certified_campaign, sets_from_results
+    from verify.crosscheck.montecarlo import run_montecarlo
 
     regions, setups, _notes = certified_campaign(formation, sets_from_results(report.controllers))
     options = MonteCarloOptions(n_runs=runs, seed=seed, duration=duration, progress=False)

@@ -26,6 +26,7 @@ chunks, and a store made by a different campaign is refused (:class:`StoreMismat
 
 from .chunks import Chunk, plan_chunks, resolve_seed
 from .engine import CampaignError, CampaignResult, ChunkError, run_campaign
+from .errors import CampaignInputError
 from .executors import (
     ChunkOutcome,
     DaskExecutor,
@@ -42,6 +43,7 @@ from .store import ChunkStore, StoredChunk, StoreMismatchError, campaign_paramet
 
 __all__ = [
     "CampaignError",
+    "CampaignInputError",
     "CampaignResult",
     "Chunk",
     "ChunkError",

@@ -30,9 +30,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
-from hybrid.errors import InputError
-
 from .chunks import Chunk
+from .errors import CampaignInputError
 
 __all__ = [
     "ChunkOutcome",
@@ -533,7 +532,8 @@ class DaskExecutor(Executor):
     tasks_per_thread : int
         Chunks kept queued per worker thread, so workers never wait for the next chunk.
     connect_timeout : float
-        Seconds to wait for the scheduler at an address before giving up with an ``InputError``.
+        Seconds to wait for the scheduler at an address before giving up with a
+        :class:`~verify.campaign.errors.CampaignInputError`.
 
     Notes
     -----
@@ -580,7 +580,7 @@ class DaskExecutor(Executor):
                     if not isinstance(self._scheduler, str):
                         raise
                     # an unreachable address is a bad --scheduler flag, not a crash
-                    raise InputError(f"--scheduler {self._scheduler}: cannot connect to a Dask scheduler "
+                    raise CampaignInputError(f"--scheduler {self._scheduler}: cannot connect to a Dask scheduler "
                                      f"({type(exc).__name__}: {exc})") from None
                 self._owns_client = True
         return self._client
@@ -631,19 +631,19 @@ def make_executor(workers: int | None = None, scheduler: str | None = None) -> E
 
     Raises
     ------
-    InputError
+    CampaignInputError
         If both flags are given, ``workers`` is smaller than 1, or the address is empty.
     """
     if scheduler is not None and workers is not None:
-        raise InputError("--workers and --scheduler are mutually exclusive (a Dask cluster sizes itself)")
+        raise CampaignInputError("--workers and --scheduler are mutually exclusive (a Dask cluster sizes itself)")
     if scheduler is not None:
         if not scheduler.strip():
-            raise InputError("--scheduler: empty scheduler address")
+            raise CampaignInputError("--scheduler: empty scheduler address")
         return DaskExecutor(scheduler.strip())
     if workers is None:
         return InProcessExecutor()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-        raise InputError(f"--workers: must be an integer >= 1, got {workers!r}")
+        raise CampaignInputError(f"--workers: must be an integer >= 1, got {workers!r}")
     return ProcessPoolExecutor(workers)
 
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from hybrid.errors import InputError
+from .errors import CampaignInputError
 
 __all__ = ["ChunkStore", "StoreMismatchError", "StoredChunk", "campaign_parameters", "fingerprint"]
 
@@ -35,7 +35,7 @@ _FORMAT = 1
 _MANIFEST = "manifest.json"
 
 
-class StoreMismatchError(InputError):
+class StoreMismatchError(CampaignInputError):
     """The store was made by a campaign with different parameters; resuming it would mix campaigns."""
 
 

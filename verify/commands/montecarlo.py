@@ -1,15 +1,15 @@
 """``verify montecarlo CONFIG -n N --seed S [--composition R.json] [--json FILE] [--plot FILE] [--workers N]``.
 
 Monte Carlo validation of every SBC/SSC controller's certified domain and goal (see
-:mod:`sim.montecarlo` and :mod:`sim.certified_regions`). By default the domains and goals come from
-``--composition R.json`` (a ``verify check-composition --json`` report) or, without it, from an
+:mod:`verify.crosscheck.montecarlo` and :mod:`verify.crosscheck.certified_regions`). By default the domains
+and goals come from ``--composition R.json`` (a ``verify check-composition --json`` report) or, without it, from an
 in-process certification (progress on stderr). Initial states are drawn in the certified domain and
 in a box around it, the leaders in their certified goals and the reference inputs inside the
 assumptions; an ideal run from the domain must stay in it and end in the certified goal.
 
 ``--certificates DIR`` instead reads ``DIR/<controller>.json`` regions: a ``formcert-certificate/1``
-file (its ``roa``/``invariant`` sublevel set, see :func:`sim.montecarlo.region_from_certificate`) or a
-simple region file (:func:`sim.montecarlo.load_region`), with the leaders at their desired places and
+file (its ``roa``/``invariant`` sublevel set, see :func:`sim.certificate_regions.region_from_certificate`) or a
+simple region file (:func:`sim.regions.load_region`), with the leaders at their desired places and
 the config's inputs; ``--default-regions`` uses uncertified boxes around the goals (no alarms).
 
 A run starting inside a certified region that leaves it or misses the goal is a soundness alarm: the
@@ -106,8 +106,10 @@ def run(args) -> int:
 
 
 def _run(args, formation, start, progress, certified_mode: bool, duration: float) -> int:
-    from sim.certified_regions import certified_campaign, certify_in_process, load_composition
-    from sim.montecarlo import MonteCarloOptions, regions_from_directory, run_montecarlo
+    from sim.certificate_regions import regions_from_directory
+    from sim.montecarlo import MonteCarloOptions
+    from verify.crosscheck.certified_regions import certified_campaign, certify_in_process, load_composition
+    from verify.crosscheck.montecarlo import run_montecarlo
 
     regions, setups, notes = {}, {}, []
     timings = {}

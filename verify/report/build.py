@@ -55,7 +55,7 @@ class ReportData:
     bounds: tuple = ()  # verify.bounds.BoundRow
     simulation: object | None = None  # sim.batch.SimulationResult
     simulation_summary: dict | None = None
-    montecarlo: object | None = None  # sim.montecarlo result
+    montecarlo: object | None = None  # verify.crosscheck.montecarlo result
     montecarlo_notes: tuple[str, ...] = ()
     versions: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
@@ -121,9 +121,10 @@ def build_report(formation: Formation, options: ReportOptions = ReportOptions(),
 
 
 def _montecarlo(formation, comp, options: ReportOptions, seed: int, say):
-    from sim.certified_regions import certified_campaign, sets_from_results
-    from sim.montecarlo import MonteCarloOptions, run_montecarlo
+    from sim.montecarlo import MonteCarloOptions
     from verify.campaign import InProcessExecutor
+    from verify.crosscheck.certified_regions import certified_campaign, sets_from_results
+    from verify.crosscheck.montecarlo import run_montecarlo
 
     certified = sets_from_results(comp.controllers, "this report's composition check")
     regions, setups, notes = certified_campaign(formation, certified)

@@ -9,7 +9,7 @@
 
 with :math:`e_\\theta = \\theta_{leader} - \\theta_{follower}`. Both are boxes in the coordinates the
 Monte Carlo engine samples (:func:`sim.montecarlo.state_names`), so they become
-:class:`sim.montecarlo.BoxRegion` objects. The certificates assume (cascade) that every leader sits
+:class:`sim.regions.BoxRegion` objects. The certificates assume (cascade) that every leader sits
 in its own goal and that the reference robot's inputs satisfy ``v in [V_min, V_max]``,
 ``|w| <= W_max`` (``formation.assumptions``): :func:`certified_campaign` turns both assumptions
 into a :class:`sim.montecarlo.ControllerSetup` per controller (leaders drawn in their goals, inputs
@@ -30,8 +30,9 @@ from pathlib import Path
 
 from hybrid.errors import InputError
 from hybrid.formation import SBC, SSC, Formation
-
-from .montecarlo import BoxRegion, ControllerSetup, ReferenceInputs, state_names
+from sim.montecarlo import ControllerSetup, ReferenceInputs, state_names
+from sim.regions import BoxRegion
+from verify.formation.domains import certify_controllers
 
 __all__ = ["CompositionFileError", "CertifiedSets", "load_composition", "sets_from_results",
            "certify_in_process", "domain_region", "goal_region", "widened", "reference_inputs",
@@ -151,8 +152,6 @@ def sets_from_results(results: dict, source: str = "in-process certification") -
 def certify_in_process(formation: Formation, progress: Callable[[str], None] | None = None
                        ) -> dict[str, CertifiedSets]:
     """Certify every controller's domain and goal now (about a minute for the three-robot example)."""
-    from verify.formation.domains import certify_controllers
-
     return sets_from_results(certify_controllers(formation, progress=progress))
 
 
@@ -228,7 +227,7 @@ def _leader_chain(formation: Formation, ctrl) -> list[str]:
 def certified_campaign(formation: Formation, certified: dict[str, CertifiedSets],
                        reference: ReferenceInputs | None = None
                        ) -> tuple[dict[str, BoxRegion], dict[str, ControllerSetup], list[str]]:
-    """Regions, setups and notes for :func:`sim.montecarlo.run_montecarlo` from certified sets.
+    """Regions, setups and notes for :func:`verify.crosscheck.montecarlo.run_montecarlo` from certified sets.
 
     Every SBC/SSC controller with a certified domain and goal gets its domain as the (certified)
     region and a setup: its goal, each follower-leader's goal (the leader's desired-mode controller;
