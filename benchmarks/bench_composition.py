@@ -22,8 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-import verify.formation.domains as domains
+import verify.formation.kinds.ssc as ssc_kind
+import verify.formation.kit as kit
 from hybrid.config import load_config
+from proofs.formation_claims import vertices
 from verify.composition import CompositionOptions, check_composition
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -44,7 +46,7 @@ def reference_scan(model, grid: int):
     """The previous ``scan_band`` values: the lambdified ``e'`` on the (grid x vertices) array, blocks of 2 M."""
     f = model.e_dot_numeric()
     es = np.linspace(math.pi / grid, math.pi * (1 - 1 / grid), grid)
-    verts = np.array([[float(x) for x in v] for v in domains.vertices(model.box)])
+    verts = np.array([[float(x) for x in v] for v in vertices(model.box)])
     worst = np.full(es.shape, -np.inf)
     block = max(1, 2_000_000 // grid)
     for start in range(0, len(verts), block):
@@ -58,16 +60,16 @@ def reference_scan(model, grid: int):
 
 def scan_ratio(calls) -> None:
     """Matrix-product scans against the reference on the recorded calls (same grid, same vertices)."""
-    calls = sorted(calls, key=lambda c: -len(domains.vertices(c[0].box)))[:8]
+    calls = sorted(calls, key=lambda c: -len(vertices(c[0].box)))[:8]
     new = ref = 0.0
     for model, grid in calls:
         c0 = time.process_time()
-        domains.scan_band(model, grid)
+        kit.scan_band(model, grid)
         new += time.process_time() - c0
         c0 = time.process_time()
         reference_scan(model, grid)
         ref += time.process_time() - c0
-    sizes = [len(domains.vertices(m.box)) * g for m, g in calls]
+    sizes = [len(vertices(m.box)) * g for m, g in calls]
     print(f"vertex scans ({len(calls)} largest of the 3-robot run, {min(sizes):,}-{max(sizes):,} grid x vertex "
           f"points): matrix products {new:.2f} s CPU, lambdified reference {ref:.2f} s CPU, "
           f"speed-up {ref / max(new, 1e-9):.1f}x")
@@ -78,17 +80,20 @@ def main() -> None:
     parser.add_argument("--three-only", action="store_true", help="only the 3-robot example")
     args = parser.parse_args()
     calls = []
-    scan = domains.scan_band
+    scan = kit.scan_band
+    callers = (kit, ssc_kind)  # the modules that call scan_band by name
 
     def recording(model, grid):
         calls.append((model, grid))
         return scan(model, grid)
 
-    domains.scan_band = recording
+    for module in callers:
+        module.scan_band = recording
     try:
         base_s, base_cpu, base_n, base_note = measure("three_robots")
     finally:
-        domains.scan_band = scan
+        for module in callers:
+            module.scan_band = scan
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"three_robots: {base_s:7.1f} s wall, {base_cpu:7.1f} s CPU, {base_n} followers, "
           f"{base_cpu / base_n:6.1f} s CPU/follower ({base_note}); peak memory {peak:.0f} MiB")

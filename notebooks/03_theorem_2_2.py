@@ -60,7 +60,8 @@ from sim.montecarlo import place_initial_states
 from verify.bounds import controller_bounds
 from verify.formation.domains import DomainOptions, certify_sbc, reference_envelope, scan_band
 from verify.formation.internal import Envelope, OutputBox, ssc_internal_model
-from verify.formation.ssc import leader_goals, ssc_mode, ssc_parameter_arcs
+from verify.formation.kinds.ssc import ssc_mode, ssc_parameter_arcs
+from verify.formation.kit import leader_goals
 from verify.sos.certify import certify_claim
 
 T_START = time.perf_counter()
@@ -163,7 +164,7 @@ def ssc_goal_bound(formation, name=SSC_NAME, envelope_j=None, heading_half=None)
     leaders = {c.name: certify_sbc(formation, c, ref_env, OPTIONS) for c in formation.controllers
                if c.kind == "SBC" and c.robot in ctrl.leaders and c.leader == formation.reference.robot}
     envs = {formation.reference.robot: ref_env} | {r.robot: r.envelope for r in leaders.values()}
-    arcs = ssc_parameter_arcs(formation, ctrl, ssc_mode(formation, ctrl), leader_goals(formation, leaders),
+    arcs = ssc_parameter_arcs(formation, ctrl, ssc_mode(formation, ctrl), leader_goals(leaders),
                               OPTIONS.goal_e_l)
     bearings, heading = arcs[:2], arcs[2]
     if heading_half is not None:  # the bearing from C_j is measured from theta_j: its arc widens with theta_j's
@@ -202,7 +203,7 @@ print(f"  admissible c* = {base['c_star']:.4f} (scan limit {base['limit_c']:.4f}
 #
 # * **Paper**: `|v_i - v_j| < eps1` and `|theta_i - theta_j| < eps2` for the two leaders (the config
 #   says `eps1`, `eps2`), nothing about where the leaders are relative to each other.
-# * **formcert** (`verify/formation/ssc.py`): the leaders sit in their *certified goals* (cascade).
+# * **formcert** (`verify/formation/kinds/ssc.py`): the leaders sit in their *certified goals* (cascade).
 #   That gives (i) a box for each leader's speed — R1's `[V_min, V_max]`, R2's certified envelope
 #   of SB12 — so `|v_i - v_j|` is bounded by the boxes, (ii) an arc of `theta_i - theta_j` (R2's
 #   certified orientation bound), (iii) arcs of the bearings `psi_ik`, `psi_jk`, and (iv) the

@@ -11,7 +11,7 @@ import math
 
 from proofs.verdict import Verdict
 from verify.formation.domains import ControllerResult, Region
-from verify.formation.ssc import SidedRegion
+from verify.formation.kinds.ssc import SidedRegion
 
 
 def _rho(deg: float) -> float:

@@ -20,8 +20,9 @@ from proofs.checker import check_certificate
 from proofs.formation_claims import AngleIntervalData, vertices
 from proofs.polynomial import Polynomial
 from verify.formation.bands import goal_interval
-from verify.formation.domains import DomainOptions, _short, reference_envelope, scan_band
 from verify.formation.internal import OutputBox, _derived_sbc_w, sbc_internal_model
+from verify.formation.kit import DomainOptions, reference_envelope, scan_band
+from verify.formation.kit import short_rational as _short
 
 ROOT = Path(__file__).resolve().parents[1]
 

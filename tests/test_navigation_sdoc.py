@@ -28,8 +28,8 @@ from proofs.reach_claims import NavEscapeWitness, check_nav_escape
 from proofs.verdict import Verdict
 from verify.cli import main as verify_main
 from verify.formation.domains import DomainOptions, certify_sbc, reference_envelope
-from verify.formation.navigation import NavigationResult, certify_navigation
-from verify.formation.sdoc import SDoCResult, certify_sdoc, sdoc_eta_dot, sdoc_internal_model
+from verify.formation.kinds.navigation import NavigationResult, certify_navigation
+from verify.formation.kinds.sdoc import SDoCResult, certify_sdoc, sdoc_eta_dot, sdoc_internal_model
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

@@ -54,8 +54,8 @@ def test_transitions_carry_certificates_that_check(certified, capsys):
     assert main(["check-certificate", handover["certificate"]]) == 0
     for t in data["transitions"]:
         assert t["verdict"] in ("CERTIFIED", "REFUTED", "INCONCLUSIVE")
-        if t["verdict"] == "CERTIFIED":
-            assert t["certificate"] is not None or t["vacuous"]
+        if t["verdict"] == "CERTIFIED":  # vacuous or not: CERTIFIED rests on a certificate file
+            assert t["certificate"] is not None and Path(t["certificate"]).is_file()
         if t["verdict"] == "REFUTED":
             assert t["witness"] is not None
     capsys.readouterr()

@@ -15,12 +15,13 @@ from proofs.checker import check_certificate
 from proofs.interval import Constraint, leaf_violation, point_violation
 from proofs.verdict import Verdict
 from verify.composition import _goal_inside_domain
+from verify.formation.kinds.ssc import SidedRegion
+from verify.formation.kit import contains_goal
 from verify.formation.prepares import SymbolicPoses, decide_prepares, domain_constraints
-from verify.formation.ssc import SidedRegion, contains_goal
 from verify.inclusion import InclusionOptions
 from verify.run_claim import decide_run, initial_step, relative_boxes
 from verify.separation import desired_separation
-from verify.transitions import GuardAtoms, decide_transition, guard_of
+from verify.transitions import GuardAtoms, decide_transition, guard_of, transition_to_json
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "examples" / "three_robots.yaml"
@@ -119,6 +120,23 @@ def test_synthesized_rules_make_the_hand_over_an_obligation_that_holds():
     assert not check_certificate(certificate_from_json(data)).valid
     back = decide_transition(f, res, "R3", "S13S23", "SB13", "domain")
     assert back.verdict is Verdict.CERTIFIED and back.vacuous
+    # vacuous and CERTIFIED: the emptiness of the firing set is itself a checked certificate
+    assert back.certificate is not None and check_certificate(back.certificate).valid
+
+
+def test_a_guard_false_by_constants_alone_is_vacuous_but_not_certified():
+    """No certificate file can stand behind it, so it is not CERTIFIED (it was, with no certificate: issue 12)."""
+    text = CERTIFIED.read_text()
+    rule = 'l23 <= 1.062402", use: S13S23}'
+    assert rule in text and "obstacles:" not in text
+    # no obstacle in the config: every delta is infinite, so `delta3 < 0.5` never holds and the guard never fires
+    f = load_config_text(text.replace(rule, 'l23 <= 1.062402 and delta3 < 0.5", use: S13S23}', 1))
+    tr = decide_transition(f, three_robot_results(), "R3", "SB13", "S13S23", "domain")
+    assert tr.vacuous and tr.certificate is None
+    assert tr.verdict is Verdict.INCONCLUSIVE
+    assert tr.reason.startswith("vacuous, no certificate") and "no obstacle" in tr.reason
+    row = transition_to_json(tr)
+    assert row["verdict"] == "INCONCLUSIVE" and row["vacuous"] and row["certificate"] is None
 
 
 def test_mutations_of_the_synthesized_config_are_caught():

@@ -24,14 +24,16 @@ from fractions import Fraction
 import mpmath
 import numpy as np
 
-from hybrid.formation import SBC, SSC, Formation
+from hybrid.formation import SBC, Formation
 from proofs.formation_claims import vertices
 from proofs.interval import interval_eval
 from proofs.verdict import Verdict
 
 from .formation.bands import goal_interval
-from .formation.domains import DomainOptions, _certify_band, _short, certify_controllers, scan_band
-from .formation.internal import Envelope, OutputBox, sbc_internal_model
+from .formation.domains import certify_controllers
+from .formation.internal import Envelope
+from .formation.kinds import certifier_of
+from .formation.kit import DomainOptions, certify_band, reference_envelope, scan_band
 
 __all__ = ["BoundRow", "EquilibriumWitness", "controller_bounds", "sweep_sbc", "equilibrium_witness"]
 
@@ -96,12 +98,15 @@ def equilibrium_witness(model, scan) -> EquilibriumWitness | None:
     return None
 
 
-def _sbc_bound(formation: Formation, ctrl: SBC, env: Envelope, options: DomainOptions) -> BoundRow:
+def _direct_bound(formation: Formation, ctrl, env: Envelope, options: DomainOptions) -> BoundRow | None:
+    """The theorem's bound straight from the leader's input envelope ``env`` (None: the kind has no such model)."""
     start = time.perf_counter()
-    d = formation.robot(ctrl.robot).d
-    box = OutputBox(Fraction(repr(options.goal_e_l)), _short(options.goal_e_psi, up=True))
-    model = sbc_internal_model(ctrl, d, env, box)
-    return _bound_from_model(ctrl, "SBC", model, formation.assumptions.c1, env, options, start)
+    cert = certifier_of(ctrl)
+    model = cert.goal_model(formation, ctrl, env, options)
+    if model is None:
+        return None
+    return _bound_from_model(ctrl, cert.kind, model, getattr(formation.assumptions, cert.paper_constant), env,
+                             options, start)
 
 
 def _bound_from_model(ctrl, kind, model, paper_c, env, options, start) -> BoundRow:
@@ -112,7 +117,7 @@ def _bound_from_model(ctrl, kind, model, paper_c, env, options, start) -> BoundR
         return BoundRow(ctrl.name, kind, Verdict.REFUTED, None, None, None, None, paper_c, "refuted",
                         "no band of decrease: the perturbation dominates the nominal -v/d sin(e) everywhere", wit,
                         assumptions, time.perf_counter() - start)
-    res, rho_g, rho_out = _certify_band(model, scan.inner, scan.outer, options.back_off)
+    res, rho_g, rho_out = certify_band(model, scan.inner, scan.outer, options.back_off)
     worst_deg = math.degrees(scan.inner)
     worst_c = scan.outer / math.pi
     if rho_g is None:
@@ -153,33 +158,33 @@ def controller_bounds(formation: Formation, options: DomainOptions = THEOREM_OPT
 
     As the theorems state them, for the unsaturated loop (default ``THEOREM_OPTIONS``).
     """
-    from .formation.domains import reference_envelope
-
     rows = []
     ref = formation.reference.robot
     results = certify_controllers(formation, options, progress=progress)
     for ctrl in formation.controllers:
-        if isinstance(ctrl, SBC) and ctrl.leader == ref:
-            rows.append(_sbc_bound(formation, ctrl, reference_envelope(formation), options))
-        elif isinstance(ctrl, SBC | SSC):
-            r = results.get(ctrl.name)
-            start = time.perf_counter()
-            if r is None or r.goal is None:
-                rows.append(BoundRow(ctrl.name, ctrl.kind, r.verdict if r else Verdict.INCONCLUSIVE, None, None, None,
-                                     None, formation.assumptions.c1 if ctrl.kind == "SBC" else formation.assumptions.c2,
-                                     "conditional", r.reason if r else "not certified", None, {}, 0.0))
-                continue
-            worst = r.scans.get("goal")
-            paper_c = formation.assumptions.c1 if ctrl.kind == "SBC" else formation.assumptions.c2
-            c_star = worst.outer / math.pi if worst else None
-            rows.append(BoundRow(ctrl.name, ctrl.kind, r.verdict, math.degrees(r.goal.e_theta_bound),
-                                 math.degrees(worst.inner) if worst else None,
-                                 r.domain.e_theta_bound / math.pi if r.domain else None, c_star, paper_c,
-                                 "confirmed" if r.domain else "conditional",
-                                 "leaders in their certified goals (cascade); Theorem 2.2's eps1, eps2 replaced by "
-                                 "the leaders' certified envelopes" if ctrl.kind == "SSC" else
-                                 "leader in its certified goal (cascade)", None, {}, time.perf_counter() - start,
-                                 **_band_fields(r.goal_interval)))
+        cert = certifier_of(ctrl)
+        if cert.paper_constant is None:
+            continue  # no theorem of the paper bounds this kind
+        paper_c = getattr(formation.assumptions, cert.paper_constant)
+        # led by the reference robot alone: the theorem's bound straight from its input bounds
+        direct = _direct_bound(formation, ctrl, reference_envelope(formation), options) \
+            if ctrl.leaders == (ref,) else None
+        if direct is not None:
+            rows.append(direct)
+            continue
+        r = results.get(ctrl.name)
+        start = time.perf_counter()
+        if r is None or r.goal is None:
+            rows.append(BoundRow(ctrl.name, ctrl.kind, r.verdict if r else Verdict.INCONCLUSIVE, None, None, None,
+                                 None, paper_c, "conditional", r.reason if r else "not certified", None, {}, 0.0))
+            continue
+        worst = r.scans.get("goal")
+        c_star = worst.outer / math.pi if worst else None
+        rows.append(BoundRow(ctrl.name, ctrl.kind, r.verdict, math.degrees(r.goal.e_theta_bound),
+                             math.degrees(worst.inner) if worst else None,
+                             r.domain.e_theta_bound / math.pi if r.domain else None, c_star, paper_c,
+                             "confirmed" if r.domain else "conditional", cert.theorem_condition, None, {},
+                             time.perf_counter() - start, **_band_fields(r.goal_interval)))
     return rows
 
 
@@ -191,7 +196,7 @@ def sweep_sbc(formation: Formation, ctrl: SBC, v_min: list[float], w_max: list[f
     for i, vm in enumerate(v_min):
         for j, wm in enumerate(w_max):
             env = Envelope.from_floats(vm, max(a.V_max, vm), wm)
-            row = _sbc_bound(formation, ctrl, env, options)
+            row = _direct_bound(formation, ctrl, env, options)
             if row.e_theta_bound_deg is not None:
                 out[i, j] = row.e_theta_bound_deg
     return out

@@ -22,10 +22,12 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from hybrid.formation import SBC, SSC, Formation
+from hybrid.formation import Formation
 from proofs.certificate import write_certificate
 from proofs.verdict import Verdict
 from verify.formation.domains import ControllerResult, DomainOptions, certify_controllers
+from verify.formation.kinds import certifier_of
+from verify.formation.kit import contains_goal
 from verify.formation.prepares import PreparesOptions, PreparesResult, decide_prepares
 from verify.guards_check import GuardReport, check_guards
 
@@ -79,7 +81,7 @@ class CompositionReport:
 
 
 def _follows(ctrl) -> bool:
-    return isinstance(ctrl, SBC | SSC)
+    return certifier_of(ctrl).pose_domain
 
 
 def _required(formation: Formation) -> tuple[set[str], list[tuple[str, str, str]]]:
@@ -197,7 +199,7 @@ def check_composition(formation: Formation, options: CompositionOptions | None =
         req = name in required_ctrl
         dom_margin = r.domain.e_l if r.domain else None
         goal_margin = (math.pi - r.goal.e_theta_bound) if r.goal else None
-        if r.kind == "AutonNavig" and r.goal is not None:
+        if certifier_of(r.kind).reaches and r.goal is not None:
             goal_margin = r.goal.e_l  # its goal is "nearest leader within this range", any heading
         verdict = r.verdict.name
         rows.append(CertificateRow(f"controller/{name}/domain", verdict if r.domain else _not(verdict), dom_margin,
@@ -206,7 +208,7 @@ def check_composition(formation: Formation, options: CompositionOptions | None =
                                    r.reason))
     for name, r in controllers.items():
         summary = getattr(r, "reach", None)
-        if r.kind == "AutonNavig":
+        if certifier_of(r.kind).reaches:
             ok = r.verdict is Verdict.CERTIFIED and summary is not None
             rows.append(CertificateRow(f"reach/{r.robot}/{name}", r.verdict.name,
                                        1.0 / summary.time if ok and summary.time > 0 else None, False, r.reason))
@@ -250,11 +252,9 @@ def _goal_inside_domain(results: dict[str, ControllerResult]) -> dict[str, Contr
     """A leader-following domain that does not contain its own goal is not a certified domain (downgraded)."""
     import dataclasses
 
-    from verify.formation.ssc import contains_goal
-
     out = {}
     for name, r in results.items():
-        if r.kind in ("SBC", "SSC") and r.verdict is Verdict.CERTIFIED and not contains_goal(r.domain, r.goal):
+        if certifier_of(r.kind).pose_domain and r.verdict is Verdict.CERTIFIED and not contains_goal(r.domain, r.goal):
             why = (f"the domain (|e_l| <= {r.domain.e_l:.3g}) does not contain the goal (|e_l| <= {r.goal.e_l:.3g}):"
                    f" not a certified domain" if r.domain and r.goal else "domain or goal missing")
             r = dataclasses.replace(r, verdict=Verdict.INCONCLUSIVE, reason=why, domain=None)
@@ -272,7 +272,7 @@ def _reach_steps(formation: Formation, controllers: dict[str, ControllerResult],
     out: dict[str, dict] = {}
     for robot in formation.followers:
         for ctrl in formation.palette(robot):
-            if ctrl.kind != "AutonNavig" or ctrl.name not in controllers:
+            if not certifier_of(ctrl).reaches or ctrl.name not in controllers:
                 continue
             r = controllers[ctrl.name]
             summary = getattr(r, "reach", None)

@@ -33,7 +33,7 @@ from proofs.interval import (
 from proofs.polynomial import Polynomial
 from proofs.verdict import Verdict
 
-__all__ = ["InclusionOptions", "InclusionResult", "decide_inclusion", "min_upper_bound", "MIN_SMOOTHING"]
+__all__ = ["InclusionOptions", "InclusionResult", "decide_inclusion", "bisect_box", "min_upper_bound", "MIN_SMOOTHING"]
 
 #: ``eps`` of :func:`min_upper_bound` (its overestimate of the minimum is at most ``eps``)
 MIN_SMOOTHING = sp.Rational(1, 10**6)
@@ -61,6 +61,8 @@ class InclusionOptions:
     max_depth: int = 24
     samples: int = 200
     seed: int = 0
+    #: past the budget, try the box's corners as witnesses when it has at most this many variables (None: always)
+    corner_limit: int | None = 12
 
 
 @dataclass(frozen=True)
@@ -91,41 +93,8 @@ def decide_inclusion(variables: tuple[str, ...], box: tuple[tuple[Fraction, Frac
     constraints = tuple(Constraint(c.name, sp.sstr(c.expr), parse_constraint_expr(sp.sstr(c.expr), variables),
                                    c.lower, c.upper, c.strict) for c in constraints)
     root = dict(zip(variables, box, strict=True))
-    leaves = [0]
-
-    def width(b, k):
-        return (b[k][1] - b[k][0]) / max(abs(root[k][1] - root[k][0]), Fraction(1, 10**12))
-
-    def split(b: dict, depth: int):
-        if leaf_violation(constraints, b) is None:
-            leaves[0] += 1
-            return SplitNode()
-        centre = {k: (lo + hi) / 2 for k, (lo, hi) in b.items()}
-        bad = _violation(constraints, centre)
-        if bad is not None:
-            return {"point": centre, "violated": bad}
-        if depth >= options.max_depth or leaves[0] >= options.max_leaves:
-            if len(b) <= 12:
-                for corner in itertools.product(*[(lo, hi) for lo, hi in b.values()]):
-                    point = dict(zip(b, corner, strict=True))
-                    bad = _violation(constraints, point)
-                    if bad is not None:
-                        return {"point": point, "violated": bad}
-            return {"undecided": True}
-        name = max(b, key=lambda k: width(b, k))
-        if b[name][1] <= b[name][0]:
-            return {"undecided": True}
-        lo, hi = b[name]
-        mid = (lo + hi) / 2
-        low = split({**b, name: (lo, mid)}, depth + 1)
-        if isinstance(low, dict):
-            return low
-        high = split({**b, name: (mid, hi)}, depth + 1)
-        if isinstance(high, dict):
-            return high
-        return SplitNode(name, mid, low, high)
-
-    tree = split(root, 0)
+    tree, n_leaves = bisect_box(constraints, root, options.max_leaves, options.max_depth, options.corner_limit)
+    leaves = [n_leaves]
     if isinstance(tree, dict) and "undecided" in tree:
         point = _random_witness(constraints, root, options)
         if point is not None:
@@ -147,6 +116,67 @@ def decide_inclusion(variables: tuple[str, ...], box: tuple[tuple[Fraction, Frac
         return InclusionResult(Verdict.INCONCLUSIVE, f"checker rejected the cover: {check.reason}", None, None,
                                leaves[0], constraints)
     return InclusionResult(Verdict.CERTIFIED, "", cert, None, leaves[0], constraints)
+
+
+def bisect_box(constraints, root: dict, max_leaves: int, max_depth: int,
+               corner_limit: int | None = None) -> tuple[SplitNode | dict, int]:
+    """Branch and bound on the widest (relative) side of ``root`` until every leaf is proved or a point refutes.
+
+    Parameters
+    ----------
+    constraints : sequence of Constraint
+        Over the names of ``root`` (parsed from the safe grammar, as the checker reads them).
+    root : dict
+        Variable -> ``(lower, upper)`` rationals.
+    max_leaves, max_depth : int
+        The budget; past it the box's corners are tried as witnesses, then the search gives up.
+    corner_limit : int or None
+        Try the corners only for boxes of at most this many variables (None: always).
+
+    Returns
+    -------
+    tree : SplitNode or dict
+        The split tree (every leaf proved by interval evaluation: the certificate's cover), or
+        ``{"point": ..., "violated": ...}`` (a rational point proved to violate a constraint), or
+        ``{"undecided": True}``.
+    leaves : int
+        Proved leaves.
+    """
+    leaves = [0]
+
+    def width(b, k):
+        return (b[k][1] - b[k][0]) / max(abs(root[k][1] - root[k][0]), Fraction(1, 10**12))
+
+    def split(b: dict, depth: int):
+        if leaf_violation(constraints, b) is None:
+            leaves[0] += 1
+            return SplitNode()
+        centre = {k: (lo + hi) / 2 for k, (lo, hi) in b.items()}
+        bad = _violation(constraints, centre)
+        if bad is not None:
+            return {"point": centre, "violated": bad}
+        if depth >= max_depth or leaves[0] >= max_leaves:
+            if corner_limit is None or len(b) <= corner_limit:
+                for corner in itertools.product(*[(lo, hi) for lo, hi in b.values()]):
+                    point = dict(zip(b, corner, strict=True))
+                    bad = _violation(constraints, point)
+                    if bad is not None:
+                        return {"point": point, "violated": bad}
+            return {"undecided": True}
+        name = max(b, key=lambda k: width(b, k))
+        if b[name][1] <= b[name][0]:  # every side has zero width: nothing left to split
+            return {"undecided": True}
+        lo, hi = b[name]
+        mid = (lo + hi) / 2
+        low = split({**b, name: (lo, mid)}, depth + 1)
+        if isinstance(low, dict):
+            return low
+        high = split({**b, name: (mid, hi)}, depth + 1)
+        if isinstance(high, dict):
+            return high
+        return SplitNode(name, mid, low, high)
+
+    return split(root, 0), leaves[0]
 
 
 def _violation(constraints, point) -> str | None:

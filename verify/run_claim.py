@@ -35,10 +35,11 @@ import math
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-from hybrid.formation import SBC, SSC, Formation
+from hybrid.formation import Formation
 from proofs.certificate import Certificate
 from proofs.verdict import Verdict
-from verify.formation.domains import ControllerResult
+from verify.formation.kinds import certifier_of
+from verify.formation.kit import ControllerResult
 from verify.formation.prepares import SymbolicPoses, domain_constraints
 from verify.inclusion import InclusionOptions, decide_inclusion
 from verify.separation import decide_separation, desired_separation
@@ -145,7 +146,7 @@ def initial_step(formation: Formation, results, robot: str, ctrl: str, boxes, op
     where = "goal" if is_leader else "domain"
     res = results.get(ctrl)
     c = formation.controller(ctrl)
-    if not isinstance(c, SBC | SSC) or res is None or res.verdict is not Verdict.CERTIFIED or res.domain is None:
+    if not certifier_of(c).pose_domain or res is None or res.verdict is not Verdict.CERTIFIED or res.domain is None:
         return RunStep("initial", f"initial/{robot}", (robot,), Verdict.INCONCLUSIVE,
                        f"{robot} starts under {ctrl}, which has no certified domain")
     region = res.goal if is_leader else res.domain
@@ -233,7 +234,7 @@ def decide_run(formation: Formation, results: dict[str, ControllerResult], prepa
         return memo[key]
 
     certified = {n for n, r in results.items() if r.verdict is Verdict.CERTIFIED and r.domain is not None
-                 and isinstance(formation.controller(n), SBC | SSC)}
+                 and certifier_of(formation.controller(n)).pose_domain}
     entered = {start.controller_of(r) for r in formation.followers if initial_ok[r]} | certified
     while True:
         executed = {}
@@ -312,7 +313,7 @@ def _progress_step(formation, robot, seen, target, prepares, transitions) -> Run
     if target not in seen and len(seen) > 1:
         return RunStep("progress", f"progress/{robot}", (robot,), Verdict.INCONCLUSIVE,
                        f"the run never executes the desired controller {target}")
-    out_of_target = [b for a, b in edges if a == target]
+    out_of_target = sorted(b for a, b in edges if a == target)  # edges is a set: sorted, so the text is stable
     if out_of_target:
         return RunStep("progress", f"progress/{robot}", (robot,), Verdict.INCONCLUSIVE,
                        f"the rules can leave the desired controller {target} (to {', '.join(out_of_target)})")

@@ -23,8 +23,9 @@ import math
 from dataclasses import dataclass
 from fractions import Fraction
 
-from hybrid.formation import SBC, SSC, Formation
+from hybrid.formation import Formation
 from proofs.verdict import Verdict
+from verify.formation.kinds import certifier_of
 
 __all__ = ["SynthesizedRule", "SupervisorSynthesis", "synthesize_rules", "range_box_text", "DIGITS"]
 
@@ -68,9 +69,7 @@ def range_box_text(formation: Formation, ctrl, e_l: float, inward: bool = True) 
     grid = 10**DIGITS
     e = Fraction(repr(float(e_l)))
     parts = []
-    leaders = ctrl.leaders
-    lds = ctrl.l_d if isinstance(ctrl, SSC) else (ctrl.l_d,)
-    for leader, ld in zip(leaders, lds, strict=True):
+    for leader, ld in certifier_of(ctrl).set_points(ctrl).items():
         ldq = Fraction(repr(float(ld)))
         if inward:
             lo = Fraction(math.ceil((ldq - e) * grid), grid)
@@ -94,14 +93,14 @@ def synthesize_rules(formation: Formation, controllers: dict, paths: dict) -> Su
         res = controllers.get(target)
         own = [r for r in formation.rules if r.robot == robot]
         if res is None or res.verdict is not Verdict.CERTIFIED or res.domain is None or \
-                not isinstance(formation.controller(target), SBC | SSC):
+                not certifier_of(formation.controller(target)).pose_domain:
             notes.append(f"{robot}: {target} has no certified domain; its rules are kept as they are")
             rules += [SynthesizedRule(robot, r.text, r.controller, "kept: no certified domain to hand over into")
                       for r in own]
             continue
         chain = []
         for ctrl in formation.palette(robot):
-            if ctrl.name == target or not isinstance(ctrl, SBC | SSC):
+            if ctrl.name == target or not certifier_of(ctrl).pose_domain:
                 continue
             r = controllers.get(ctrl.name)
             path = paths.get(robot, {}).get(ctrl.name)

@@ -10,7 +10,10 @@ guard can fire are those reachable while ``A`` runs:
   their certified goals) as one ``interval_inclusion`` claim. A guard is a premise: each constraint ``c`` of
   ``D_B`` is claimed as "``c`` holds, or an atom of the guard's clause fails", through a smooth upper
   bound of the minimum (:func:`verify.inclusion.min_upper_bound`). When no state of ``D_A`` satisfies
-  the guard the transition is vacuous (the claim says so: every clause has an atom false everywhere).
+  the guard the transition is vacuous (the claim says so: every clause has an atom false everywhere). A guard
+  that is false by the config's constants alone (or by obstacle distances that are infinite because the config
+  has no obstacle) leaves nothing for a certificate to state: that transition is reported vacuous but
+  INCONCLUSIVE, since CERTIFIED needs a checked certificate file, and the run claim does not count it as one.
 * ``reachable = "region"``: nothing is certified about where ``A`` runs except its rule's region (the
   follower's heading is unknown there). The transition is then refuted by a witness: a pose where the
   guard of ``B`` holds, within ``HANDOVER_DISTANCE`` of a pose where ``A``'s rule holds (a hand-over
@@ -33,12 +36,13 @@ import numpy as np
 import sympy as sp
 
 from hybrid.automaton import HybridAutomaton
-from hybrid.formation import SBC, SSC, Formation
+from hybrid.formation import Formation
 from hybrid.guards import compile_guard, measurements
 from proofs.certificate import Certificate
 from proofs.interval import Constraint, leaf_violation, point_violation
 from proofs.verdict import Verdict
-from verify.formation.domains import ControllerResult
+from verify.formation.kinds import certifier_of
+from verify.formation.kit import ControllerResult
 from verify.formation.prepares import SymbolicPoses, domain_constraints
 from verify.inclusion import InclusionOptions, decide_inclusion, min_upper_bound
 
@@ -59,7 +63,9 @@ class TransitionResult:
     reachable: str  # "domain" or "region": where the source is known to run
     verdict: Verdict
     reason: str
-    vacuous: bool  # CERTIFIED because the guard never fires where the source runs
+    #: the guard never fires where the source runs: CERTIFIED when a checked certificate proves it, INCONCLUSIVE
+    #: (no certificate) when only the config's constants and absent obstacles say so
+    vacuous: bool
     witness: dict | None
     mirror_witness: dict | None
     certificate: Certificate | None
@@ -186,12 +192,12 @@ def _invariant_box_atoms(formation: Formation, robot: str, source: str, atoms: G
     """
     rules = [r for r in formation.rules_of(robot) if r.controller == source]
     ctrl = formation.controller(source)
-    if len(rules) != 1 or not isinstance(ctrl, SBC | SSC):
+    if len(rules) != 1 or not certifier_of(ctrl).pose_domain:
         return []
     guard = rules[0].guard.subs(atoms.consts)
     parts = guard.args if isinstance(guard, sp.And) else (guard,)
     table = atoms.table
-    lds = dict(zip(ctrl.leaders, ctrl.l_d if isinstance(ctrl, SSC) else (ctrl.l_d,), strict=True))
+    lds = certifier_of(ctrl).set_points(ctrl)
     bounds: dict = {}
     for a in parts:
         if not isinstance(a, sp.core.relational.Relational) or len(a.free_symbols) != 1:
@@ -306,10 +312,10 @@ def decide_transition(formation: Formation, results: dict[str, ControllerResult]
 
     tgt = formation.controller(target)
     res_b = results.get(target)
-    target_ok = isinstance(tgt, SBC | SSC) and res_b is not None and res_b.domain is not None and \
-        res_b.verdict is Verdict.CERTIFIED
+    lands = certifier_of(tgt).pose_domain
+    target_ok = lands and res_b is not None and res_b.domain is not None and res_b.verdict is Verdict.CERTIFIED
     if not target_ok and reachable != "domain":
-        why = (f"{target} is a {tgt.kind} controller: no certified domain to land in" if not isinstance(tgt, SBC | SSC)
+        why = (f"{target} is a {tgt.kind} controller: no certified domain to land in" if not lands
                else f"{target} has no certified domain")
         return done(Verdict.INCONCLUSIVE, why)
     mode = mode_running(formation, robot, source)
@@ -338,7 +344,12 @@ def _decide_in_domain(formation, results, robot, source, target, assignment, gua
     premise = _invariant_box_atoms(formation, robot, source, atoms)
     clauses = [premise + clause for clause in clauses]
     if not clauses:
-        return done(Verdict.CERTIFIED, "the guard is unsatisfiable", vacuous=True)
+        # nothing is left to state as a claim: not a certificate, whatever the config's arithmetic says
+        why = "the config's constants" + (" and infinite obstacle distances (the config has no obstacle)"
+                                          if not formation.obstacles else "")
+        return done(Verdict.INCONCLUSIVE, f"vacuous, no certificate: the guard of {target} is false everywhere by "
+                                          f"{why}; no certificate file states it, so the run does not count it as "
+                                          f"one", vacuous=True)
     proved: list = []
     live = []
     for n, clause in enumerate(clauses):
@@ -357,7 +368,7 @@ def _decide_in_domain(formation, results, robot, source, target, assignment, gua
     vacuous = not live
     if live:
         tgt = formation.controller(target)
-        if not isinstance(tgt, SBC | SSC):
+        if not certifier_of(tgt).pose_domain:
             return done(Verdict.INCONCLUSIVE, f"the guard of {target} can fire inside {source}'s domain and {target} "
                                               f"is a {tgt.kind} controller: no certified domain to land in")
         res_b = results.get(target)
@@ -490,7 +501,7 @@ def _refute_in_region(formation, results, robot, source, target, assignment, gua
                                           f"and no hand-over point to {target} was found")
     lead_th = float(sp.sympify(base.pose(leaders[0])[4]).subs(at))
     found, mirror = None, None
-    ssc = isinstance(formation.controller(target), SSC)
+    sided = certifier_of(formation.controller(target)).sided
     rng = np.random.default_rng(0)
     order = np.concatenate([cand[:: max(1, cand.size // 15)], rng.choice(cand, min(cand.size, 15))])
     for idx in order:
@@ -498,10 +509,10 @@ def _refute_in_region(formation, results, robot, source, target, assignment, gua
                 float(Y[idx]), lead_th)
         if found is None:
             found = _region_witness(*args)
-        if ssc and mirror is None:
+        if sided and mirror is None:
             # the guards see ranges only: a hand-over point on the mirror side refutes whatever the domain's size
             mirror = _region_witness(*args, only_side=True)
-        if found is not None and (mirror is not None or not ssc):
+        if found is not None and (mirror is not None or not sided):
             break
     primary = found or mirror
     if primary is None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from hybrid.formation import SBC, SSC, AutonNavig, SDoC
+from verify.formation.kinds import certifier_of
 
 from ._common import add_config_argument, load
 
@@ -18,17 +18,8 @@ def add_parser(subparsers):
 
 
 def describe_controller(c) -> str:
-    if isinstance(c, SBC):
-        return (f"SBC  {c.leader}->{c.robot}  l^d={c.l_d:g} psi^d={math.degrees(c.psi_d):g} deg "
-                f"k1={c.k1:g} k2={c.k2:g}")
-    if isinstance(c, SSC):
-        return (f"SSC  {c.leaders[0]},{c.leaders[1]}->{c.robot}  l^d=({c.l_d[0]:g}, {c.l_d[1]:g}) "
-                f"k1={c.k1:g} side={c.side}")
-    if isinstance(c, SDoC):
-        return (f"SDoC {c.leader}->{c.robot}  l^d={c.l_d:g} obstacle={c.obstacle} delta0={c.delta0:g} "
-                f"k0={c.k0:g} k1={c.k1:g}")
-    assert isinstance(c, AutonNavig)
-    return f"AutonNavig {c.robot}  speed={c.speed:g} k={c.k:g}"
+    """One line: the controller's kind, who follows whom, its parameters (the kind's own description)."""
+    return certifier_of(c).describe(c)
 
 
 def format_model(f) -> str:

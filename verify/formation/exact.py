@@ -6,8 +6,9 @@ import math
 from fractions import Fraction
 
 import mpmath
+import sympy as sp
 
-__all__ = ["to_fraction", "arc_box", "outward"]
+__all__ = ["to_fraction", "to_sympy", "grid_rational", "arc_box", "outward"]
 
 # Padding that covers float rounding of trigonometric values (|error| <= 2 ulp at magnitude <= 1).
 _PAD = 1e-15
@@ -16,6 +17,17 @@ _PAD = 1e-15
 def to_fraction(x: float) -> Fraction:
     """The decimal the user wrote (``0.1`` -> ``1/10``), exactly: floats from YAML round-trip via repr."""
     return Fraction(repr(float(x)))
+
+
+def to_sympy(x: float | Fraction) -> sp.Rational:
+    """``x`` as an exact sympy rational (a float through :func:`to_fraction`: the decimal the user wrote)."""
+    f = x if isinstance(x, Fraction) else to_fraction(x)
+    return sp.Rational(f.numerator, f.denominator)
+
+
+def grid_rational(x: float, up: bool, grid: int = 10**9) -> Fraction:
+    """The multiple of ``1/grid`` just above (``up``) or below ``x`` (``ceil``/``floor`` of ``x * grid``)."""
+    return Fraction(math.ceil(x * grid) if up else math.floor(x * grid), grid)
 
 
 _GRID = 10**9  # short rationals keep the exact checker fast

@@ -8,13 +8,14 @@ goal sets allow: used to bound the bearings an SSC sees and to decide "goal(A) i
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import mpmath
 
-from hybrid.formation import SBC, SSC, Formation
+from hybrid.formation import Formation
 
-__all__ = ["PoseBox", "GoalSpec", "iv_point", "sbc_pose", "ssc_point", "pose_boxes", "direction_arc"]
+__all__ = ["PoseBox", "GoalSpec", "iv_point", "unit", "pose_boxes", "direction_arc"]
 
 iv = mpmath.iv
 mpmath.iv.prec = 80
@@ -44,44 +45,9 @@ class GoalSpec:
     e_theta: float
 
 
-def _u(angle):
+def unit(angle):
+    """``(cos, sin)`` of an interval angle."""
     return iv.cos(angle), iv.sin(angle)
-
-
-def sbc_pose(leader: PoseBox, ctrl: SBC, d: float, goal: GoalSpec) -> PoseBox:
-    th = leader.theta - iv_point(0.0, goal.e_theta)
-    l = iv_point(ctrl.l_d, goal.e_l)
-    ang = leader.theta + iv_point(ctrl.psi_d, goal.e_psi)
-    cx, cy = _u(ang)
-    px, py = leader.x + l * cx, leader.y + l * cy
-    hx, hy = _u(th)
-    return PoseBox(px - d * hx, py - d * hy, th, px, py)
-
-
-def ssc_point(ci: PoseBox, cj: PoseBox, l_i, l_j, side: str):
-    """Enclosure of the point at distances ``l_i``, ``l_j`` from the two centres on ``side``, or None."""
-    dx, dy = cj.x - ci.x, cj.y - ci.y
-    b2 = dx * dx + dy * dy
-    if b2.a <= 0:
-        return None
-    b = iv.sqrt(b2)
-    along = (l_i * l_i - l_j * l_j + b2) / (2 * b)
-    h2 = l_i * l_i - along * along
-    if h2.a <= 0:
-        return None
-    h = iv.sqrt(h2)
-    ux, uy = dx / b, dy / b
-    sign = 1 if side == "left" else -1
-    return ci.x + along * ux - sign * h * uy, ci.y + along * uy + sign * h * ux
-
-
-def ssc_pose(ci: PoseBox, cj: PoseBox, ctrl: SSC, d: float, goal: GoalSpec) -> PoseBox | None:
-    p = ssc_point(ci, cj, iv_point(ctrl.l_d[0], goal.e_l), iv_point(ctrl.l_d[1], goal.e_l), ctrl.side)
-    if p is None:
-        return None
-    th = ci.theta - iv_point(0.0, goal.e_theta)
-    hx, hy = _u(th)
-    return PoseBox(p[0] - d * hx, p[1] - d * hy, th, p[0], p[1])
 
 
 def direction_arc(dx, dy, pad: float = 1e-9) -> tuple[float, float] | None:
@@ -105,8 +71,26 @@ def direction_arc(dx, dy, pad: float = 1e-9) -> tuple[float, float] | None:
     return centre, half + pad
 
 
-def pose_boxes(formation: Formation, mode: str, goals: dict[str, GoalSpec]) -> dict[str, PoseBox]:
-    """Pose enclosures of every robot of ``mode`` whose controllers' goals are known."""
+def pose_boxes(formation: Formation, mode: str, goals: dict[str, GoalSpec], certifiers: Mapping) -> dict[str, PoseBox]:
+    """Pose enclosures of every robot of ``mode`` whose controllers' goals are known.
+
+    Parameters
+    ----------
+    formation : Formation
+        The config.
+    mode : str
+        The mode whose controllers place the robots.
+    goals : dict
+        Controller name -> its certified goal (:func:`verify.formation.kit.leader_goals`).
+    certifiers : Mapping
+        Kind name -> an object with ``pose_box(boxes, ctrl, d, goal)`` (the registry
+        :data:`verify.formation.kinds.CERTIFIERS`; passed in, so that the kinds may use this module).
+
+    Returns
+    -------
+    dict
+        Robot -> :class:`PoseBox`, in the reference robot's frame.
+    """
     out = {formation.reference.robot: PoseBox(iv_point(0.0), iv_point(0.0), iv_point(0.0), None, None)}
     ref = formation.robot(formation.reference.robot)
     out[ref.name] = PoseBox(iv_point(0.0), iv_point(0.0), iv_point(0.0), iv_point(ref.d), iv_point(0.0))
@@ -118,10 +102,7 @@ def pose_boxes(formation: Formation, mode: str, goals: dict[str, GoalSpec]) -> d
         d = formation.robot(robot).d
         if goal is None:
             continue
-        if isinstance(ctrl, SBC) and ctrl.leader in out:
-            out[robot] = sbc_pose(out[ctrl.leader], ctrl, d, goal)
-        elif isinstance(ctrl, SSC) and all(ld in out for ld in ctrl.leaders):
-            box = ssc_pose(out[ctrl.leaders[0]], out[ctrl.leaders[1]], ctrl, d, goal)
-            if box is not None:
-                out[robot] = box
+        box = certifiers[ctrl.kind].pose_box(out, ctrl, d, goal)
+        if box is not None:
+            out[robot] = box
     return out

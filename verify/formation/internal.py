@@ -36,7 +36,7 @@ from proofs.polynomial import Polynomial
 from .exact import arc_box, to_fraction
 
 __all__ = ["Envelope", "OutputBox", "InternalModel", "sbc_internal_model", "ssc_internal_model",
-           "SBC_PARAMETERS", "SSC_PARAMETERS", "recast_polynomial"]
+           "SBC_PARAMETERS", "SSC_PARAMETERS", "recast_polynomial", "polynomial_system"]
 
 E = sp.Symbol("e", real=True)
 S_E, C_E = sp.Symbol("s_e", real=True), sp.Symbol("c_e", real=True)
@@ -139,7 +139,7 @@ def _recast_dynamics(e_dot: sp.Expr, params: tuple[str, ...]):
     return (c * g, -(s * g)), OriginalSystem(("e",), (sp.sstr(e_dot),))
 
 
-def _polynomial_system(e_dot: sp.Expr, params: tuple[str, ...], box) -> SystemSpec:
+def polynomial_system(e_dot: sp.Expr, params: tuple[str, ...], box) -> SystemSpec:
     """Recast ``e' = e_dot`` exactly into ``(s_e, c_e)`` and wrap it as a SystemSpec (box-independent part cached)."""
     dynamics, original = _recast_dynamics(e_dot, params)
     return SystemSpec(
@@ -200,7 +200,7 @@ def sbc_internal_model(ctrl: SBC, d: float, env: Envelope, box: OutputBox,
         spec = SbcSpec(ctrl.name, ctrl.robot, ctrl.leader, to_fraction(ctrl.k1), k2, to_fraction(d),
                        to_fraction(ctrl.l_d), Fraction(ctrl.psi_d), box.e_l, box.e_psi, (env.v_lo, env.v_hi),
                        (-env.w, env.w))
-    return InternalModel(ctrl.name, _polynomial_system(e_dot, SBC_PARAMETERS, pbox), e_dot, SBC_PARAMETERS, pbox,
+    return InternalModel(ctrl.name, polynomial_system(e_dot, SBC_PARAMETERS, pbox), e_dot, SBC_PARAMETERS, pbox,
                          (v_follower, w_follower), spec=spec)
 
 
@@ -285,7 +285,7 @@ def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, bo
     e_dot_scaled = sp.expand(orientation * (den * wi - num))
     D = Polynomial.from_sympy(sp.expand(orientation * den), STATES + params)
     scale = sp.expand(orientation * den)
-    model = InternalModel(ctrl.name, _polynomial_system(e_dot_scaled, params, pbox), e_dot_scaled, params, pbox,
+    model = InternalModel(ctrl.name, polynomial_system(e_dot_scaled, params, pbox), e_dot_scaled, params, pbox,
                           (sp.expand(orientation * num_v), sp.expand(orientation * num)), scale)
     return model, D, orientation
 
@@ -319,7 +319,7 @@ def sbc_joint_model(ctrl: SBC, d: float, leader_ctrl: SBC, d_leader: float, gran
         spec = SbcSpec(ctrl.name, ctrl.robot, ctrl.leader, to_fraction(ctrl.k1), k2, to_fraction(d),
                        to_fraction(ctrl.l_d), Fraction(ctrl.psi_d), box.e_l, box.e_psi, None, None,
                        leader_law=LeaderSpec(leader.spec, Fraction(leader_e_bound)))
-    return InternalModel(ctrl.name, _polynomial_system(e_dot, SBC_JOINT_PARAMETERS, pbox), e_dot,
+    return InternalModel(ctrl.name, polynomial_system(e_dot, SBC_JOINT_PARAMETERS, pbox), e_dot,
                          SBC_JOINT_PARAMETERS, pbox, (v_follower, w_follower), spec=spec)
 
 

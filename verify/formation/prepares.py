@@ -22,18 +22,17 @@ from fractions import Fraction
 
 import sympy as sp
 
-from hybrid.formation import SBC, SSC, Formation
+from hybrid.formation import Formation
 from hybrid.guards import measurements
-from proofs.certificate import Certificate, Claim, SystemSpec
-from proofs.checker import check_certificate
-from proofs.interval import Constraint, IntervalInclusionData, SplitNode, leaf_violation, point_violation
-from proofs.polynomial import Polynomial
+from proofs.certificate import Certificate
 from proofs.verdict import Verdict
+from verify.inclusion import InclusionOptions, decide_inclusion
 
-from .domains import ControllerResult
+from .exact import grid_rational, to_sympy
+from .kinds import CERTIFIERS, certifier_of
+from .kit import ControllerResult
 
-__all__ = ["PreparesResult", "decide_prepares", "PreparesOptions", "SymbolicPoses", "domain_constraints",
-           "side_expression"]
+__all__ = ["PreparesResult", "decide_prepares", "PreparesOptions", "SymbolicPoses", "domain_constraints"]
 
 
 @dataclass(frozen=True)
@@ -54,15 +53,6 @@ class PreparesResult:
     certificate: Certificate | None
     leaves: int
     seconds: float
-
-
-def _q(x: float | Fraction) -> sp.Rational:
-    f = x if isinstance(x, Fraction) else Fraction(repr(float(x)))
-    return sp.Rational(f.numerator, f.denominator)
-
-
-def _short_out(x: float, up: bool, grid: int = 10**9) -> Fraction:
-    return Fraction(math.ceil(x * grid) if up else math.floor(x * grid), grid)
 
 
 class SymbolicPoses:
@@ -101,13 +91,13 @@ class SymbolicPoses:
         if isinstance(centre, Fraction) and isinstance(half, Fraction):  # a free pose's exact box
             self.box.append((centre - half, centre + half))
         else:
-            self.box.append((_short_out(centre - half, up=False), _short_out(centre + half, up=True)))
+            self.box.append((grid_rational(centre - half, up=False), grid_rational(centre + half, up=True)))
         return sp.Symbol(name, real=True)
 
     def pose(self, robot: str):
         if robot in self.cache:
             return self.cache[robot]
-        d = _q(self.f.robot(robot).d)
+        d = to_sympy(self.f.robot(robot).d)
         if robot in self.free:  # a free pose: the centre and heading vary in the given box
             (xl, xh), (yl, yh), (tl, th_) = self.free[robot]
             cx = self.var(f"x_{robot}", (xl + xh) / 2, (xh - xl) / 2)
@@ -128,30 +118,11 @@ class SymbolicPoses:
             self.missing.append(cname)
             raise LookupError(cname)
         e = self.var(f"e_{cname}", 0.0, g.e_theta_bound)
-        if isinstance(ctrl, SBC):
-            lx, ly, _, _, th_l = self.pose(ctrl.leader)
-            l = self.var(f"l_{cname}", ctrl.l_d, g.e_l)
-            psi = self.var(f"psi_{cname}", ctrl.psi_d, g.e_psi)
-            self.known[(ctrl.leader, robot)] = l
-            th = th_l - e
-            px, py = lx + l * sp.cos(th_l + psi), ly + l * sp.sin(th_l + psi)
-        elif isinstance(ctrl, SSC):
-            ci, cj = self.pose(ctrl.leaders[0]), self.pose(ctrl.leaders[1])
-            a = self.var(f"l1_{cname}", ctrl.l_d[0], g.e_l)
-            b = self.var(f"l2_{cname}", ctrl.l_d[1], g.e_l)
-            self.known[(ctrl.leaders[0], robot)] = a
-            self.known[(ctrl.leaders[1], robot)] = b
-            dx, dy = cj[0] - ci[0], cj[1] - ci[1]
-            base2 = dx**2 + dy**2
-            along = (a**2 - b**2 + base2) / (2 * sp.sqrt(base2))
-            h = sp.sqrt(a**2 - along**2)
-            ux, uy = dx / sp.sqrt(base2), dy / sp.sqrt(base2)
-            sign = 1 if ctrl.side == "left" else -1
-            px, py = ci[0] + along * ux - sign * h * uy, ci[1] + along * uy + sign * h * ux
-            th = ci[4] - e
-        else:
+        placed = certifier_of(ctrl).symbolic_pose(self, ctrl, g, robot, e)
+        if placed is None:  # the kind places no follower point from its leaders (no pose domain)
             self.missing.append(cname)
             raise LookupError(cname)
+        px, py, th = placed
         out = (px - d * sp.cos(th), py - d * sp.sin(th), px, py, th)
         self.cache[robot] = out
         return out
@@ -165,7 +136,7 @@ def _rule_constraints(formation: Formation, robot: str, target: str, poses: Symb
     if len(rules) != 1:
         return [], f"{len(rules)} rules select {target}; only one conjunctive rule is supported"
     guard = rules[0].guard
-    consts = {sp.Symbol(k, real=True): _q(v) for k, v in formation.constant_values().items()}
+    consts = {sp.Symbol(k, real=True): to_sympy(v) for k, v in formation.constant_values().items()}
     atoms = list(guard.args) if isinstance(guard, sp.And) else [guard]
     table = measurements(formation.robots)
     out = []
@@ -196,16 +167,6 @@ def _rule_constraints(formation: Formation, robot: str, target: str, poses: Symb
     return out, ""
 
 
-def side_expression(poses: SymbolicPoses, ctrl: SSC) -> sp.Expr:
-    """``cross(C_j - C_i, P_k - C_i)``: positive iff the follower's point is left of leaders[0] -> leaders[1].
-
-    It has the sign of the SSC determinant ``d sin(gamma_jk - gamma_ik)`` (both are the orientation of the
-    triangle ``C_i, C_j, P_k``), so a side constraint is what tells a certified SSC state from its mirror.
-    """
-    ci, cj, pk = poses.pose(ctrl.leaders[0]), poses.pose(ctrl.leaders[1]), poses.pose(ctrl.robot)
-    return (cj[0] - ci[0]) * (pk[3] - ci[1]) - (cj[1] - ci[1]) * (pk[2] - ci[0])
-
-
 def domain_constraints(formation: Formation, robot: str, target: str, poses: SymbolicPoses,
                        results: dict[str, ControllerResult]) -> tuple[list, str]:
     """``(name, text, expr, lower, upper, strict)`` tuples saying the robot is in ``target``'s certified domain."""
@@ -218,41 +179,11 @@ def _domain_constraints(formation: Formation, robot: str, target: str, poses: Sy
     res = results.get(target)
     if res is None or res.domain is None:
         return [], f"{target} has no certified domain"
-    dom = res.domain
-    px, py, th_k = poses.pose(robot)[2], poses.pose(robot)[3], poses.pose(robot)[4]
-    out = []
-    rho = Fraction(dom.rho).limit_denominator(10**9)
-    if isinstance(ctrl, SBC):
-        lx, ly, _, _, th_l = poses.pose(ctrl.leader)
-        dist = poses.distance(ctrl.leader, robot)
-        out.append(("separation", f"|l - l^d| <= {dom.e_l:.6g}", dist - _q(ctrl.l_d), -_q(dom.e_l), _q(dom.e_l), False))
-        # |psi - psi^d| <= E_psi (< 90 deg) as tan(E_psi) * along >= |across|: no square root and no division, so
-        # interval evaluation stays tight (cos(psi - psi^d) = along / l loses the dependency between the two)
-        ux, uy = sp.cos(th_l + _q(ctrl.psi_d)), sp.sin(th_l + _q(ctrl.psi_d))
-        along = (px - lx) * ux + (py - ly) * uy
-        across = ux * (py - ly) - uy * (px - lx)
-        tan_e = _q(_short_out(math.tan(dom.e_psi), up=False))
-        out.append(("bearing_ccw", f"psi - psi^d <= {dom.e_psi:.6g}", tan_e * along - across, Fraction(0), None, False))
-        out.append(("bearing_cw", f"psi - psi^d >= -{dom.e_psi:.6g}", tan_e * along + across, Fraction(0), None, False))
-        out.append(("orientation", f"1 - cos(e) <= {float(rho):.6g}", 1 - sp.cos(th_l - th_k), None, _q(rho), False))
-    elif isinstance(ctrl, SSC):
-        for n, (leader, ld) in enumerate(zip(ctrl.leaders, ctrl.l_d, strict=True)):
-            dist = poses.distance(leader, robot)
-            out.append((f"separation_{n}", f"|l_{leader}{robot} - l^d| <= {dom.e_l:.6g}", dist - _q(ld),
-                        -_q(dom.e_l), _q(dom.e_l), False))
-        th_i = poses.pose(ctrl.leaders[0])[4]
-        out.append(("orientation", f"1 - cos(e) <= {float(rho):.6g}", 1 - sp.cos(th_i - th_k), None, _q(rho), False))
-        # the certified side: the mirror image of a domain point has the same separations but is not in it
-        side = getattr(dom, "side", ctrl.side)
-        cross = side_expression(poses, ctrl)
-        if side == "left":
-            out.append(("side", f"{robot} left of {ctrl.leaders[0]}->{ctrl.leaders[1]} (det > 0)", cross,
-                        Fraction(0), None, True))
-        else:
-            out.append(("side", f"{robot} right of {ctrl.leaders[0]}->{ctrl.leaders[1]} (det < 0)", -cross,
-                        Fraction(0), None, True))
-    else:
-        return [], (f"prepares into a {ctrl.kind} domain is not decided (only SBC and SSC target domains are; "
+    poses.pose(robot)  # the follower first: its variables come before any the constraints add
+    out = certifier_of(ctrl).domain_constraints(poses, ctrl, robot, res.domain)
+    if out is None:
+        landing = " and ".join(k for k, c in CERTIFIERS.items() if c.pose_domain)
+        return [], (f"prepares into a {ctrl.kind} domain is not decided (only {landing} target domains are; "
                     f"the {ctrl.kind} certificates themselves are reported with the controller)")
     return out, ""
 
@@ -262,7 +193,7 @@ def _margin(constraints, box) -> float:
     centre = {k: (lo + hi) / 2 for k, (lo, hi) in box.items()}
     worst = math.inf
     for c in constraints:
-        v = float(c.expr.subs({sp.Symbol(k, real=True): _q(x) for k, x in centre.items()}))
+        v = float(c.expr.subs({sp.Symbol(k, real=True): to_sympy(x) for k, x in centre.items()}))
         if c.lower is not None:
             worst = min(worst, v - float(c.lower))
         if c.upper is not None:
@@ -298,60 +229,12 @@ def decide_prepares(formation: Formation, robot: str, source: str, target: str,
     except LookupError:
         return done(Verdict.INCONCLUSIVE, f"no certified goal for {', '.join(dict.fromkeys(poses.missing))}")
     raw += guard
-    constraints = tuple(Constraint(n, t, sp.nsimplify(e) if False else e, lo, hi, s) for n, t, e, lo, hi, s in raw)
-    # the claim is stated over strings of the safe grammar: round-trip through them now
-    from proofs.interval import parse_constraint_expr
-
-    variables = tuple(poses.variables)
-    constraints = tuple(Constraint(c.name, sp.sstr(c.expr), parse_constraint_expr(sp.sstr(c.expr), variables),
-                                   c.lower, c.upper, c.strict) for c in constraints)
-    box = dict(zip(variables, poses.box, strict=True))
-    margin = _margin(constraints, box)
-
-    # branch and bound: split the widest (relative) side until every leaf is proved or a point refutes
-    leaves = [0]
-
-    def split(b: dict, depth: int) -> SplitNode | dict:
-        if leaf_violation(constraints, b) is None:
-            leaves[0] += 1
-            return SplitNode()
-        centre = {k: (lo + hi) / 2 for k, (lo, hi) in b.items()}
-        bad = point_violation(constraints, centre)
-        if bad is not None:
-            return {"point": centre, "violated": bad}
-        if depth >= options.max_depth or leaves[0] >= options.max_leaves:
-            import itertools
-
-            for corner in itertools.product(*[(lo, hi) for lo, hi in b.values()]):
-                point = dict(zip(b, corner, strict=True))
-                bad = point_violation(constraints, point)
-                if bad is not None:
-                    return {"point": point, "violated": bad}
-            return {"undecided": True}
-        name = max(b, key=lambda k: (b[k][1] - b[k][0]) / max(abs(box[k][1] - box[k][0]), Fraction(1, 10**12)))
-        lo, hi = b[name]
-        mid = (lo + hi) / 2
-        low = split({**b, name: (lo, mid)}, depth + 1)
-        if isinstance(low, dict):
-            return low
-        high = split({**b, name: (mid, hi)}, depth + 1)
-        if isinstance(high, dict):
-            return high
-        return SplitNode(name, mid, low, high)
-
-    tree = split(box, 0)
-    if isinstance(tree, dict):
-        if "point" in tree:
-            wit = {k: str(v) for k, v in tree["point"].items()}
-            return done(Verdict.REFUTED, f"goal({source}) point outside domain/rule of {target}: {tree['violated']}",
-                        margin, {"point": wit, "violated": tree["violated"]}, None, leaves[0])
-        return done(Verdict.INCONCLUSIVE, f"interval bisection did not close within {options.max_leaves} leaves",
-                    margin, None, None, leaves[0])
-    data = IntervalInclusionData(variables, tuple(poses.box), constraints, tree)
-    system = SystemSpec(states=variables, parameters=(), dynamics=tuple(Polynomial.zero(variables) for _ in variables),
-                        equilibrium=tuple(Fraction(0) for _ in variables))
-    cert = Certificate(Claim("interval_inclusion", system, data), ())
-    check = check_certificate(cert)
-    if not check.valid:
-        return done(Verdict.INCONCLUSIVE, f"checker rejected the cover: {check.reason}", margin, None, None, leaves[0])
-    return done(Verdict.CERTIFIED, "", margin, None, cert, leaves[0])
+    # branch and bound on the product of the goal boxes (verify.inclusion): every corner of a box past the
+    # budget is tried as a witness, no random one
+    got = decide_inclusion(tuple(poses.variables), tuple(poses.box), raw,
+                           InclusionOptions(options.max_leaves, options.max_depth, samples=0, corner_limit=None))
+    margin = _margin(got.constraints, dict(zip(poses.variables, poses.box, strict=True)))
+    if got.verdict is Verdict.REFUTED:
+        return done(Verdict.REFUTED, f"goal({source}) point outside domain/rule of {target}: "
+                                     f"{got.witness['violated']}", margin, got.witness, None, got.leaves)
+    return done(got.verdict, got.reason, margin, None, got.certificate, got.leaves)

@@ -8,6 +8,8 @@ import json
 import math
 from pathlib import Path
 
+from verify.formation.kinds import certifier_of
+
 from .build import ReportData, config_text, report_json
 
 __all__ = ["render_html", "render_markdown", "write_report"]
@@ -41,7 +43,7 @@ def _assumptions(data: ReportData, r) -> str:
     ctrl = data.formation.controller(r.controller)
     leaders = ", ".join(ctrl.leaders) if getattr(ctrl, "leaders", ()) else ""
     parts = [f"reference inputs v in [{a.V_min:g}, {a.V_max:g}] m/s, |w| <= {a.W_max:g} rad/s"]
-    if leaders and r.kind in ("SBC", "SSC", "SDoC"):
+    if leaders and certifier_of(r.kind).cascade:
         parts.append(f"leaders ({leaders}) in their certified goal sets")
     if data.options.check_input_limits:
         robot = data.formation.robot(r.robot)

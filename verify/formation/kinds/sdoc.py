@@ -50,32 +50,32 @@ import sympy as sp
 
 from hybrid.formation import CircleObstacle, Formation, SDoC
 from proofs.certificate import Claim
-from proofs.formation_claims import AngleBandData
+from proofs.formation_claims import AngleBandData, vertices
 from proofs.verdict import Verdict
 from verify.sos.certify import certify_claim
 
-from .domains import (
+from ..exact import arc_box, to_fraction
+from ..internal import E, Envelope, InternalModel, OutputBox, polynomial_system
+from ..kit import (
     DOMAIN_BAND,
     ControllerResult,
     DomainOptions,
     Region,
-    _certify_band,
-    _certify_input_limits,
-    _limits,
-    _short,
-    certify_domain_band,
+    certify_goal_band,
     largest_domain_box,
+    limited_robot,
     orientation_domain,
-    scan_band,
+    prove_domain,
+    required_orientation,
+    short_rational,
     shrink_note,
     unchecked_limits_note,
     validity_margin,
 )
-from .exact import arc_box, to_fraction
-from .internal import E, Envelope, InternalModel, OutputBox, _polynomial_system
+from .base import CertifyContext, KindCertifier
 
 __all__ = ["SDOC_PARAMETERS", "SDOC_PSI_HALF_WIDTH", "SDOC_SINGULAR_MARGIN", "SDoCResult", "SDoCGeometry",
-           "sdoc_internal_model", "sdoc_eta_dot", "certify_sdoc"]
+           "sdoc_internal_model", "sdoc_eta_dot", "certify_sdoc", "SDoCCertifier", "CERTIFIER"]
 
 SDOC_PARAMETERS = ("v_l", "e_l", "e_d", "c_psi", "c_b", "s_b", "kap")
 #: Half-width of the bearing box around the robot's desired place seen from the SDoC's leader [rad].
@@ -178,15 +178,13 @@ def sdoc_internal_model(ctrl: SDoC, d: float, env: Envelope, e_l: Fraction, e_d:
     box = ((env.v_lo, env.v_hi), (-e_l, e_l), (-e_d, e_d), (cp_lo, cp_hi), (cb_lo, cb_hi), (sb_lo, sb_hi), kappa)
     k0, k1 = to_fraction(ctrl.k0), to_fraction(ctrl.k1)
     # A is multilinear in the parameters: its sign on the box is decided at the vertices
-    from proofs.formation_claims import vertices
-
     signs = {(k1 * vert[1] + vert[0] * vert[3] - k0 * vert[2] * vert[5]) * sign_cos > 0 for vert in vertices(box)}
     if len(signs) != 1:
         return None
     flip = 1 if signs.pop() else -1
     e_dot, v_num, w_num = _rescaled(k0, k1, to_fraction(d), sign_cos, flip)
     scale = sp.Integer(sign_cos) * sp.Symbol("c_b", real=True)
-    return InternalModel(ctrl.name, _polynomial_system(e_dot, SDOC_PARAMETERS, box), e_dot, SDOC_PARAMETERS, box,
+    return InternalModel(ctrl.name, polynomial_system(e_dot, SDOC_PARAMETERS, box), e_dot, SDOC_PARAMETERS, box,
                          (v_num, w_num), scale)
 
 
@@ -207,8 +205,7 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
     robot = formation.robot(ctrl.robot)
     env = envelopes[ctrl.leader]
     obstacle = formation.obstacle(ctrl.obstacle)
-    c1 = options.orientation if options.orientation is not None else formation.assumptions.c1
-    e_required = c1 * math.pi
+    e_required = required_orientation(formation, options, "c1")
     scans: dict = {}
 
     def result(verdict, reason, domain=None, goal=None, certs=(), ed_dom=None, ed_goal=None, geom=None):
@@ -216,7 +213,7 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
                           time.perf_counter() - start, e_delta_domain=ed_dom, e_delta_goal=ed_goal,
                           geometry=geom)
 
-    limited = robot if options.check_input_limits and _limits(robot) else None
+    limited = limited_robot(formation, ctrl.robot, options)
     if ctrl.k0 <= 0 or ctrl.k1 <= 0:
         # (12): e_l' = -k1 e_l, e_delta' = -k0 e_delta exactly; a non-positive gain keeps or grows the errors
         return result(Verdict.REFUTED, f"gains k0 = {ctrl.k0:g}, k1 = {ctrl.k1:g}: the exact output dynamics (12) "
@@ -234,7 +231,7 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
     geom = SDoCGeometry(psi_c, SDOC_PSI_HALF_WIDTH, beta_hw, _kappa_box(obstacle, ctrl.delta0, Fraction(0))[1],
                         obstacle.name)
     goal_l = to_fraction(options.goal_e_l)
-    goal_d = min(goal_l, _short(d_margin * 0.5, up=False))
+    goal_d = min(goal_l, short_rational(d_margin * 0.5, up=False))
     l_max = options.max_e_l_fraction * validity_margin(formation, ctrl.l_d, d)
     d_max = options.max_e_l_fraction * d_margin
     certs, goals, domains, shrunk = [], [], [], []
@@ -250,15 +247,16 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
         if m_goal is None:
             return result(Verdict.INCONCLUSIVE, f"{tag}: the sliding speed A/cos(beta) changes sign on the goal's "
                                                 f"geometry box: no heading direction to settle along", geom=geom)
-        scan_goal = scan_band(m_goal, options.grid)
-        scans[f"goal_{tag}"] = scan_goal
-        if not scan_goal.ok:
+        band = certify_goal_band(m_goal, options)
+        scan_goal = scans[f"goal_{tag}"] = band.scan
+        if band.unbounded:
             return result(Verdict.REFUTED, f"{tag}: no orientation band where d(1 - cos e)/dt < 0 at every vertex "
                                            f"even with converged outputs", geom=geom)
-        goal_res, rho_G, rho_outer = _certify_band(m_goal, scan_goal.inner, scan_goal.outer, options.back_off)
+        rho_G, rho_outer = band.rho, band.rho_outer
         if rho_G is None:
-            return result(Verdict.INCONCLUSIVE, f"{tag} goal: {goal_res.reason if goal_res else 'no level'}", geom=geom)
-        certs.append((f"goal_{tag}", goal_res.certificate))
+            return result(Verdict.INCONCLUSIVE, f"{tag} goal: {band.result.reason if band.result else 'no level'}",
+                          geom=geom)
+        certs.append((f"goal_{tag}", band.result.certificate))
         goals.append(rho_G)
         if scan_goal.outer <= e_required:
             return result(Verdict.REFUTED, f"{tag}: even with converged outputs the orientation band ends at "
@@ -275,17 +273,11 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
 
         def prove(e_req, made, rho_outer=rho_outer, tag=tag):
             _, dom_box, m_dom, _ = made
-            dom_res, rho_D = certify_domain_band(m_dom, e_req, options.back_off)
-            if rho_D is None or rho_D > rho_outer:
-                return None, f"domain: {dom_res.reason if dom_res else 'no admissible level'}"
-            proved = [(f"domain_{tag}", dom_res.certificate)]
-            if limited is not None:
-                # on the domain the unsaturated law stays inside v_max, w_max: saturation never acts there
-                limit_certs, why = _certify_input_limits(limited, m_dom, rho_D)
-                if why:
-                    return None, why
-                proved += [(f"{n}_{tag}", c) for n, c in limit_certs]
-            return ((dom_box, rho_D), proved), ""
+            # with limits: on the domain the unsaturated law stays inside v_max, w_max (saturation never acts)
+            rho_D, proved, why = prove_domain(m_dom, e_req, rho_outer, options, limited)
+            if rho_D is None:
+                return None, why
+            return ((dom_box, rho_D), [(f"{n}_{tag}", c) for n, c in proved]), ""
 
         proved, e_dom, why = orientation_domain(search, prove, e_required, math.acos(1 - float(rho_G)),
                                                 limited is not None, options.orientation_steps)
@@ -302,7 +294,7 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
     for tag, _, rho_D, m_dom in domains:
         if rho_D == rho_common:
             continue
-        lo = _short(1 - math.cos(math.acos(1 - float(rho_common)) * (1 - DOMAIN_BAND)), up=True)
+        lo = short_rational(1 - math.cos(math.acos(1 - float(rho_common)) * (1 - DOMAIN_BAND)), up=True)
         again = certify_claim(Claim("angle_band", m_dom.system, AngleBandData(lo, rho_common)))
         if again.verdict is not Verdict.CERTIFIED:
             return result(Verdict.INCONCLUSIVE, f"{tag}: the common domain level {float(rho_common):.4g} is not "
@@ -331,3 +323,21 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
 def _no_band(model: InternalModel) -> InternalModel:
     """A model whose scan shows no decrease band (e' = 2 + sin e > 0), so the box bisection rejects that scale."""
     return InternalModel(model.controller, model.system, sp.sin(E) + 2, model.parameters, model.box)
+
+
+@dataclass(frozen=True)
+class SDoCCertifier(KindCertifier):
+    """SDoC's certification facet: its domain speaks of the obstacle's geometry, not of poses (no ``pose_domain``)."""
+
+    kind: str = "SDoC"
+    cascade: bool = True
+
+    def certify(self, ctx: CertifyContext, ctrl: SDoC) -> ControllerResult:
+        return certify_sdoc(ctx.formation, ctrl, ctx.envelopes, ctx.results, ctx.options)
+
+    def describe(self, ctrl: SDoC) -> str:
+        return (f"SDoC {ctrl.leader}->{ctrl.robot}  l^d={ctrl.l_d:g} obstacle={ctrl.obstacle} delta0={ctrl.delta0:g} "
+                f"k0={ctrl.k0:g} k1={ctrl.k1:g}")
+
+
+CERTIFIER = SDoCCertifier()

@@ -15,34 +15,43 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 
+import mpmath
+import sympy as sp
+
 from hybrid.formation import SSC, Formation
 from proofs.certificate import Claim
 from proofs.formation_claims import AngleBoundData, vertices
 from proofs.verdict import Verdict
 from verify.sos.certify import certify_claim
 
-from .domains import (
+from ..exact import to_sympy
+from ..geometry import GoalSpec, PoseBox, direction_arc, iv_point, pose_boxes, unit
+from ..internal import Envelope, OutputBox, ssc_internal_model
+from ..kit import (
     DOMAIN_BAND,
     ControllerResult,
     DomainOptions,
     Region,
-    _certify_band,
-    _certify_input_limits,
-    _limits,
-    _short,
-    certify_domain_band,
+    certify_goal_band,
     certify_goal_interval,
+    contains_goal,
+    domain_note,
     inputs_within,
+    leader_goals,
+    limited_robot,
     orientation_domain,
+    prove_domain,
+    region_level,
+    required_orientation,
     scan_band,
-    shrink_note,
-    unchecked_limits_note,
+    short_rational,
     validity_margin,
 )
-from .geometry import GoalSpec, direction_arc, iv_point, pose_boxes, ssc_point
-from .internal import Envelope, OutputBox, ssc_internal_model
+from .base import CertifyContext, KindCertifier
+from .registry import CERTIFIERS
 
-__all__ = ["certify_ssc", "ssc_parameter_arcs", "ssc_mode", "SidedRegion", "contains_goal"]
+__all__ = ["certify_ssc", "ssc_parameter_arcs", "ssc_mode", "SidedRegion", "ssc_point", "ssc_pose",
+           "side_expression", "SSCCertifier", "CERTIFIER"]
 
 
 @dataclass(frozen=True)
@@ -63,15 +72,6 @@ class SidedRegion(Region):
         return 1 if self.side == "left" else -1
 
 
-def contains_goal(domain: Region | None, goal: Region | None) -> bool:
-    """A certified domain must contain its own goal (output half-widths and orientation level, same side)."""
-    if domain is None or goal is None:
-        return False
-    if getattr(domain, "side", None) != getattr(goal, "side", None):
-        return False
-    return domain.e_l >= goal.e_l and domain.e_psi >= goal.e_psi and domain.rho >= goal.rho
-
-
 def ssc_mode(formation: Formation, ctrl: SSC) -> str | None:
     """A mode in which the follower runs ``ctrl`` (the desired mode first)."""
     names = [formation.desired_mode] + [m.name for m in formation.modes if m.name != formation.desired_mode]
@@ -81,14 +81,9 @@ def ssc_mode(formation: Formation, ctrl: SSC) -> str | None:
     return None
 
 
-def leader_goals(formation: Formation, results: dict[str, ControllerResult]) -> dict[str, GoalSpec]:
-    return {name: GoalSpec(r.goal.e_l, r.goal.e_psi, r.goal.e_theta_bound)
-            for name, r in results.items() if r.goal is not None}
-
-
 def ssc_parameter_arcs(formation: Formation, ctrl: SSC, mode: str, goals: dict[str, GoalSpec], e_l: float):
     """Arcs ``((psi_ik), (psi_jk), (theta_i - theta_j))`` as (centre, half-width), or None (singular/unknown)."""
-    poses = pose_boxes(formation, mode, goals)
+    poses = pose_boxes(formation, mode, goals, CERTIFIERS)
     if not all(ld in poses for ld in ctrl.leaders):
         return None
     ci, cj = poses[ctrl.leaders[0]], poses[ctrl.leaders[1]]
@@ -113,10 +108,9 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
     """Domain and goal of one SSC, its leaders in their certified goals (cascade assumption)."""
     start = time.perf_counter()
     d = formation.robot(ctrl.robot).d
-    c2 = options.orientation if options.orientation is not None else formation.assumptions.c2
-    e_required = c2 * math.pi
+    e_required = required_orientation(formation, options, "c2")
     mode = ssc_mode(formation, ctrl)
-    goals = leader_goals(formation, results)
+    goals = leader_goals(results)
     env_i, env_j = envelopes[ctrl.leaders[0]], envelopes[ctrl.leaders[1]]
     scans: dict = {}
     interval = None
@@ -128,14 +122,14 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
     if mode is None:
         return result(Verdict.INCONCLUSIVE, "no declared mode uses this controller")
     robot = formation.robot(ctrl.robot)
-    limited = robot if options.check_input_limits and _limits(robot) else None
+    limited = limited_robot(formation, ctrl.robot, options)
 
     def make(e_l: float):
         arcs = ssc_parameter_arcs(formation, ctrl, mode, goals, e_l)
         if arcs is None:
             return None
-        model, D, _ = ssc_internal_model(ctrl, d, env_i, env_j, OutputBox(_short(e_l, up=True)), arcs[:2], arcs[2],
-                                         law_w)
+        model, D, _ = ssc_internal_model(ctrl, d, env_i, env_j, OutputBox(short_rational(e_l, up=True)), arcs[:2],
+                                         arcs[2], law_w)
         # the time rescaling needs D > 0 on the whole box (D is multilinear: its vertices decide)
         d_min = min(D.evaluate({**dict(zip(model.parameters, v, strict=True)), "s_e": 0, "c_e": 1})
                     for v in vertices(model.box))
@@ -148,22 +142,19 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
         return result(Verdict.REFUTED, "the goal's parameter box reaches the SSC singular set (collinear robots) "
                                        "or the leaders' goals are not certified")
     m_goal, D_goal, dmin_goal, arcs_goal = goal_made
-    scan_goal = scan_band(m_goal, options.grid)
-    scans["goal"] = scan_goal
-    if not scan_goal.ok:
+    band = certify_goal_band(m_goal, options)
+    scan_goal = scans["goal"] = band.scan
+    if band.unbounded:
         return result(Verdict.REFUTED, "no orientation band where d(1 - cos e)/dt < 0 at every vertex even with "
                                        "converged outputs")
-    goal_res, rho_G, rho_goal_outer = _certify_band(m_goal, scan_goal.inner, scan_goal.outer, options.back_off)
-    if rho_G is None:
-        return result(Verdict.INCONCLUSIVE, f"goal: {goal_res.reason if goal_res else 'no admissible level'}")
+    if band.rho is None:
+        return result(Verdict.INCONCLUSIVE, f"goal: {band.result.reason if band.result else 'no admissible level'}")
     # D > 0 on the goal box, proved exactly (angle_bound of -D <= -m)
-    nonsingular = certify_claim(Claim("angle_bound", m_goal.system,
-                                      AngleBoundData(-D_goal, -_short(float(dmin_goal) * 0.999, up=False),
-                                                     Fraction(1))))
+    nonsingular = _nonsingular(m_goal, D_goal, dmin_goal)
     if nonsingular.verdict is not Verdict.CERTIFIED:
         return result(Verdict.INCONCLUSIVE, f"nonsingularity: {nonsingular.reason}")
-    certs = [("goal", goal_res.certificate), ("goal_nonsingular", nonsingular.certificate)]
-    goal = SidedRegion(options.goal_e_l, 0.0, float(rho_G), ctrl.side)
+    certs = [("goal", band.result.certificate), ("goal_nonsingular", nonsingular.certificate)]
+    goal = SidedRegion(options.goal_e_l, 0.0, float(band.rho), ctrl.side)
     interval = certify_goal_interval(m_goal, scan_goal, certs)
     if scan_goal.outer <= e_required:
         return result(Verdict.REFUTED, f"even with converged outputs the orientation band ends at "
@@ -203,21 +194,17 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
 
     def prove(e_req, found):
         scale, (m_dom, D_dom, dmin_dom, _), _ = found
-        dom_res, rho_D = certify_domain_band(m_dom, e_req, options.back_off)
-        if rho_D is None or rho_D > rho_goal_outer:
-            return None, f"domain: {dom_res.reason if dom_res else 'no admissible level'}"
-        nonsing_dom = certify_claim(Claim("angle_bound", m_dom.system,
-                                          AngleBoundData(-D_dom, -_short(float(dmin_dom) * 0.999, up=False),
-                                                         Fraction(1))))
-        if nonsing_dom.verdict is not Verdict.CERTIFIED:
-            return None, f"domain nonsingularity: {nonsing_dom.reason}"
-        proved = [("domain", dom_res.certificate), ("domain_nonsingular", nonsing_dom.certificate)]
-        if limited is not None:
-            limit_certs, why = _certify_input_limits(limited, m_dom, rho_D)
-            if why:
-                return None, why
-            proved += limit_certs
-        return (SidedRegion(options.max_e_l_fraction * margin * scale, 0.0, float(rho_D), ctrl.side), proved), ""
+
+        def nonsingular_domain():
+            nonsing_dom = _nonsingular(m_dom, D_dom, dmin_dom)
+            if nonsing_dom.verdict is not Verdict.CERTIFIED:
+                return [], f"domain nonsingularity: {nonsing_dom.reason}"
+            return [("domain_nonsingular", nonsing_dom.certificate)], ""
+
+        rho_d, proved, why = prove_domain(m_dom, e_req, band.rho_outer, options, limited, nonsingular_domain)
+        if rho_d is None:
+            return None, why
+        return (SidedRegion(options.max_e_l_fraction * margin * scale, 0.0, float(rho_d), ctrl.side), proved), ""
 
     proved, e_dom, why = orientation_domain(search, prove, e_required, goal.e_theta_bound, limited is not None,
                                             options.orientation_steps)
@@ -231,7 +218,116 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
                                             f"goal (|e_l| <= {goal.e_l:.3g} m): not a certified domain", None, goal,
                       certs)
     certs = dom_certs + certs
-    note = unchecked_limits_note(robot) if not options.check_input_limits else ""
-    if e_dom < e_required:
-        note = shrink_note(robot, "c2", e_dom, e_required)
+    note = domain_note(robot, options, e_dom, e_required, "c2")
     return result(Verdict.CERTIFIED, note, domain, goal, certs)
+
+
+def _nonsingular(model, det, det_min):
+    """``D > 0`` on the model's box, exactly: ``angle_bound`` of ``-D <= -m`` (``m`` just below its minimum)."""
+    return certify_claim(Claim("angle_bound", model.system,
+                               AngleBoundData(-det, -short_rational(float(det_min) * 0.999, up=False), Fraction(1))))
+
+
+def ssc_point(ci: PoseBox, cj: PoseBox, l_i, l_j, side: str):
+    """Enclosure of the point at distances ``l_i``, ``l_j`` from the two centres on ``side``, or None."""
+    dx, dy = cj.x - ci.x, cj.y - ci.y
+    b2 = dx * dx + dy * dy
+    if b2.a <= 0:
+        return None
+    b = mpmath.iv.sqrt(b2)
+    along = (l_i * l_i - l_j * l_j + b2) / (2 * b)
+    h2 = l_i * l_i - along * along
+    if h2.a <= 0:
+        return None
+    h = mpmath.iv.sqrt(h2)
+    ux, uy = dx / b, dy / b
+    sign = 1 if side == "left" else -1
+    return ci.x + along * ux - sign * h * uy, ci.y + along * uy + sign * h * ux
+
+
+def ssc_pose(ci: PoseBox, cj: PoseBox, ctrl: SSC, d: float, goal: GoalSpec) -> PoseBox | None:
+    """Interval enclosure of the follower's pose, its leaders in ``ci``, ``cj`` and itself in ``goal``."""
+    p = ssc_point(ci, cj, iv_point(ctrl.l_d[0], goal.e_l), iv_point(ctrl.l_d[1], goal.e_l), ctrl.side)
+    if p is None:
+        return None
+    th = ci.theta - iv_point(0.0, goal.e_theta)
+    hx, hy = unit(th)
+    return PoseBox(p[0] - d * hx, p[1] - d * hy, th, p[0], p[1])
+
+
+def side_expression(poses, ctrl: SSC) -> sp.Expr:
+    """``cross(C_j - C_i, P_k - C_i)``: positive iff the follower's point is left of leaders[0] -> leaders[1].
+
+    It has the sign of the SSC determinant ``d sin(gamma_jk - gamma_ik)`` (both are the orientation of the
+    triangle ``C_i, C_j, P_k``), so a side constraint is what tells a certified SSC state from its mirror.
+    ``poses``: a :class:`verify.formation.prepares.SymbolicPoses`.
+    """
+    ci, cj, pk = poses.pose(ctrl.leaders[0]), poses.pose(ctrl.leaders[1]), poses.pose(ctrl.robot)
+    return (cj[0] - ci[0]) * (pk[3] - ci[1]) - (cj[1] - ci[1]) * (pk[2] - ci[0])
+
+
+@dataclass(frozen=True)
+class SSCCertifier(KindCertifier):
+    """SSC's certification facet (see :class:`verify.formation.kinds.base.KindCertifier`)."""
+
+    kind: str = "SSC"
+    pose_domain: bool = True
+    sided: bool = True
+    cascade: bool = True
+    paper_constant: str | None = "c2"
+    theorem_condition: str = ("leaders in their certified goals (cascade); Theorem 2.2's eps1, eps2 replaced by "
+                              "the leaders' certified envelopes")
+
+    def certify(self, ctx: CertifyContext, ctrl: SSC) -> ControllerResult:
+        return certify_ssc(ctx.formation, ctrl, ctx.envelopes, ctx.results, ctx.options)
+
+    def describe(self, ctrl: SSC) -> str:
+        return (f"SSC  {ctrl.leaders[0]},{ctrl.leaders[1]}->{ctrl.robot}  l^d=({ctrl.l_d[0]:g}, {ctrl.l_d[1]:g}) "
+                f"k1={ctrl.k1:g} side={ctrl.side}")
+
+    def set_points(self, ctrl: SSC) -> dict[str, float]:
+        return dict(zip(ctrl.leaders, ctrl.l_d, strict=True))
+
+    def pose_box(self, boxes, ctrl: SSC, d: float, goal: GoalSpec) -> PoseBox | None:
+        if not all(ld in boxes for ld in ctrl.leaders):
+            return None
+        return ssc_pose(boxes[ctrl.leaders[0]], boxes[ctrl.leaders[1]], ctrl, d, goal)
+
+    def symbolic_pose(self, poses, ctrl: SSC, region: Region, robot: str, e) -> tuple:
+        ci, cj = poses.pose(ctrl.leaders[0]), poses.pose(ctrl.leaders[1])
+        a = poses.var(f"l1_{ctrl.name}", ctrl.l_d[0], region.e_l)
+        b = poses.var(f"l2_{ctrl.name}", ctrl.l_d[1], region.e_l)
+        poses.known[(ctrl.leaders[0], robot)] = a
+        poses.known[(ctrl.leaders[1], robot)] = b
+        dx, dy = cj[0] - ci[0], cj[1] - ci[1]
+        base2 = dx**2 + dy**2
+        along = (a**2 - b**2 + base2) / (2 * sp.sqrt(base2))
+        h = sp.sqrt(a**2 - along**2)
+        ux, uy = dx / sp.sqrt(base2), dy / sp.sqrt(base2)
+        sign = 1 if ctrl.side == "left" else -1
+        return ci[0] + along * ux - sign * h * uy, ci[1] + along * uy + sign * h * ux, ci[4] - e
+
+    def domain_constraints(self, poses, ctrl: SSC, robot: str, region: Region) -> list:
+        th_k = poses.pose(robot)[4]
+        rho = region_level(region)
+        out = []
+        for n, (leader, ld) in enumerate(zip(ctrl.leaders, ctrl.l_d, strict=True)):
+            dist = poses.distance(leader, robot)
+            out.append((f"separation_{n}", f"|l_{leader}{robot} - l^d| <= {region.e_l:.6g}", dist - to_sympy(ld),
+                        -to_sympy(region.e_l), to_sympy(region.e_l), False))
+        th_i = poses.pose(ctrl.leaders[0])[4]
+        out.append(("orientation", f"1 - cos(e) <= {float(rho):.6g}", 1 - sp.cos(th_i - th_k), None, to_sympy(rho),
+                    False))
+        # the certified side: the mirror image of a domain point has the same separations but is not in it
+        side = getattr(region, "side", ctrl.side)
+        cross = side_expression(poses, ctrl)
+        if side == "left":
+            out.append(("side", f"{robot} left of {ctrl.leaders[0]}->{ctrl.leaders[1]} (det > 0)", cross,
+                        Fraction(0), None, True))
+        else:
+            out.append(("side", f"{robot} right of {ctrl.leaders[0]}->{ctrl.leaders[1]} (det < 0)", -cross,
+                        Fraction(0), None, True))
+        return out
+
+
+CERTIFIER = SSCCertifier()

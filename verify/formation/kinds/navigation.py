@@ -69,12 +69,15 @@ from proofs.reach_claims import (
 )
 from proofs.verdict import Verdict
 
-from .domains import ControllerResult, DomainOptions, Region, _short
-from .exact import to_fraction
-from .internal import Envelope
+from ..exact import to_fraction
+from ..geometry import pose_boxes
+from ..internal import Envelope
+from ..kit import ControllerResult, DomainOptions, Region, leader_goals, short_rational
+from .base import CertifyContext, KindCertifier
+from .registry import CERTIFIERS
 
 __all__ = ["NAV_R_MAX_FACTOR", "ReachSummary", "NavigationResult", "certify_navigation", "nav_reach_claim",
-           "navigation_parameters", "NavParameters"]
+           "navigation_parameters", "NavParameters", "NavigationCertifier", "CERTIFIER"]
 
 #: The certified initial distance is R_max = NAV_R_MAX_FACTOR * r2 (the claim holds for any; T grows with it).
 NAV_R_MAX_FACTOR = 2.0
@@ -148,13 +151,10 @@ def _leader_distance_bound(formation: Formation, ctrl: AutonNavig, leaders, resu
     """Largest distance between two leaders' centres when all sit in their certified goals (interval enclosure)."""
     if len(leaders) < 2:
         return 0.0
-    from .geometry import pose_boxes
-    from .ssc import leader_goals
-
     mode = next((m.name for m in formation.modes if m.controller_of(ctrl.robot) == ctrl.name), None)
     if mode is None:
         return None
-    boxes = pose_boxes(formation, mode, leader_goals(formation, results))
+    boxes = pose_boxes(formation, mode, leader_goals(results), CERTIFIERS)
     if not all(ld in boxes for ld in leaders):
         return None
     worst = 0.0
@@ -187,8 +187,8 @@ def navigation_parameters(formation: Formation, ctrl: AutonNavig, envelopes: dic
         return None, "the leaders' goal poses are not certified, so their spread seen from range r2 is unknown"
     if dist >= float(radius) * math.sin(math.pi / 3) * 0.999:
         return None, f"the leaders may be {dist:.3g} m apart: seen from r2 = {float(radius):g} they do not look alike"
-    spread = Fraction(0) if dist == 0 else _short(math.asin(min(1.0, dist / float(radius))) + 1e-9, up=True)
-    r_max = _short(NAV_R_MAX_FACTOR * float(radius), up=False)
+    spread = Fraction(0) if dist == 0 else short_rational(math.asin(min(1.0, dist / float(radius))) + 1e-9, up=True)
+    r_max = short_rational(NAV_R_MAX_FACTOR * float(radius), up=False)
     params = NavParameters(leaders, to_fraction(ctrl.speed), None if robot.v_max is None else to_fraction(robot.v_max),
                            to_fraction(ctrl.k), None if robot.w_max is None else to_fraction(robot.w_max),
                            to_fraction(robot.d), max(speeds), "; ".join(sources), radius, r_max, spread)
@@ -271,7 +271,7 @@ def nav_reach_claim(p: NavParameters, breaks: tuple[Fraction, ...], rates: tuple
     base = NavReachData(p.speed, p.v_max, p.k, p.w_max, p.d, p.leader_speed, p.radius, p.spread, breaks, rates,
                         growths, c_b, p.r_max, Fraction(10**9))
     bound, _ = reach_time_bound(base)
-    data = dataclasses.replace(base, time=_short(float(bound.b) * 1.001 + 1e-6, up=True))
+    data = dataclasses.replace(base, time=short_rational(float(bound.b) * 1.001 + 1e-6, up=True))
     trees = []
     for name, box in nav_obligation_boxes(data).items():
         tree = _build_tree(data, name, box, [MAX_LEAVES])
@@ -336,10 +336,10 @@ def certify_navigation(formation: Formation, ctrl: AutonNavig, envelopes: dict[s
     _, breaks, rates, growths, c_b = best
     last = ""
     for margin in BACK_OFF:
-        q_breaks = tuple(_short(x, up=False) for x in breaks)
-        q_rates = tuple(_short(c * (1 - margin), up=False) for c in rates)
-        q_growths = tuple(_short(a + margin * max(abs(a), 0.01), up=True) for a in growths)
-        q_cb = _short(c_b * (1 - margin), up=False)
+        q_breaks = tuple(short_rational(x, up=False) for x in breaks)
+        q_rates = tuple(short_rational(c * (1 - margin), up=False) for c in rates)
+        q_growths = tuple(short_rational(a + margin * max(abs(a), 0.01), up=True) for a in growths)
+        q_cb = short_rational(c_b * (1 - margin), up=False)
         if min(q_rates) <= 0 or q_cb <= 0 or len(set(q_breaks)) != len(q_breaks):
             continue
         cert, last = nav_reach_claim(p, q_breaks, q_rates, q_growths, q_cb)
@@ -363,3 +363,21 @@ def certify_navigation(formation: Formation, ctrl: AutonNavig, envelopes: dict[s
         goal = Region(float(p.radius), math.pi, 2.0)
         return result(Verdict.CERTIFIED, reason, domain, goal, (("reach", cert),), reach)
     return result(Verdict.INCONCLUSIVE, f"reach claim not proved: {last}")
+
+
+@dataclass(frozen=True)
+class NavigationCertifier(KindCertifier):
+    """AutonNavig's certification facet: a reach certificate (no leader-following domain, no leaders of its own)."""
+
+    kind: str = "AutonNavig"
+    reaches: bool = True
+
+    def certify(self, ctx: CertifyContext, ctrl: AutonNavig) -> ControllerResult:
+        # no leader of its own: it needs the palette leaders' envelopes, which it looks up itself
+        return certify_navigation(ctx.formation, ctrl, ctx.envelopes, ctx.results, ctx.options)
+
+    def describe(self, ctrl: AutonNavig) -> str:
+        return f"AutonNavig {ctrl.robot}  speed={ctrl.speed:g} k={ctrl.k:g}"
+
+
+CERTIFIER = NavigationCertifier()

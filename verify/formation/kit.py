@@ -1,0 +1,696 @@
+"""The band/domain kit: the pieces every leader-following certification pipeline is built from.
+
+A leader-following controller (SBC, SSC, SDoC) is certified in the same stages, whatever its law:
+
+1. **scan** -- :func:`scan_band`: the numeric worst case of :math:`\\dot V = \\sin(e)\\,\\dot e` over the
+   vertices of the parameter box, along the orientation error ``e`` (:class:`BandScan`);
+2. **band** (the goal) -- :func:`certify_goal_band`: an exact ``angle_band`` claim between the scan's worst
+   cases, backed off until the checker accepts (:func:`certify_band`);
+3. **domain** -- :func:`orientation_domain` over a box search (:func:`largest_domain_box`, or a kind's own),
+   each candidate proved by :func:`prove_domain` (the thin invariant band :func:`certify_domain_band`);
+4. **input limits** -- :func:`certify_input_limits`: exact ``angle_bound`` claims that the law stays inside
+   the robot's ``v_max``/``w_max`` on the domain (:func:`inputs_within` is the numeric prefilter);
+5. **envelope** -- :func:`certify_envelope`: certified bounds on the follower's own inputs over its goal,
+   what the next follower of the cascade takes as its leader's envelope.
+
+The kinds (:mod:`verify.formation.kinds`) string these stages together; what differs between them (the
+model, the box searched, extra claims such as SSC's nonsingularity, SDoC's two branches, the wording of
+their verdicts) stays in the kind's module. This module knows no controller kind.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+from functools import lru_cache
+
+import numpy as np
+import sympy as sp
+
+from hybrid.formation import Formation
+from proofs.certificate import Certificate, Claim
+from proofs.formation_claims import AngleBandData, AngleBoundData, vertices
+from proofs.polynomial import Polynomial
+from proofs.verdict import Verdict
+from verify.sos.certify import certify_claim
+
+from .bands import goal_interval
+from .exact import to_fraction
+from .geometry import GoalSpec
+from .internal import E, Envelope, InternalModel, OutputBox
+
+__all__ = ["DomainOptions", "Region", "BandScan", "ControllerResult", "GoalBand", "reference_envelope",
+           "VertexScan", "vertex_array", "scan_band", "orientation_level", "short_rational", "certify_band",
+           "certify_goal_band", "certify_envelope", "validity_margin", "DOMAIN_BAND", "certify_domain_band",
+           "robot_limits", "limited_robot", "required_orientation", "inputs_within", "largest_domain_box",
+           "orientation_domain", "prove_domain", "shrink_note", "unchecked_limits_note", "domain_note",
+           "certify_goal_interval", "certify_input_limits", "union_envelope", "region_level", "contains_goal",
+           "leader_goals"]
+
+
+@dataclass(frozen=True)
+class DomainOptions:
+    """How large a domain to ask for and how converged a goal must be.
+
+    Attributes
+    ----------
+    max_e_l_fraction : float
+        The largest domain ``E_l`` tried, as a fraction of the validity margin ``min(l^d - d, r2 - l^d)``.
+    max_e_psi : float
+        The largest domain ``E_psi`` tried [rad].
+    goal_e_l, goal_e_psi : float
+        ``eps_l`` [m] and ``eps_psi`` [rad] of the goal.
+    orientation : float or None
+        Required domain orientation bound as a fraction of pi (None: the theorems' c1 / c2 of the config).
+    grid : int
+        Points of the numeric scan of the orientation error over (0, pi).
+    box_steps : int
+        Bisection steps on the domain's output box scale.
+    back_off : tuple of float
+        Relative margins tried, in order, between the numeric worst case and the claimed level.
+    check_input_limits : bool
+        With True (default), a controller of a robot with ``v_max``/``w_max`` is certified only on a
+        domain where its inputs provably stay inside them (exact ``angle_bound`` claims), so that the
+        certificates hold for the saturated robot; the domain's orientation bound shrinks below the
+        theorems' c1/c2 when it must (the reason says so). With False the certificates are for the
+        unsaturated loop and the reason states that the limits were not checked.
+    orientation_steps : int
+        Orientation bounds tried between the goal's and c1/c2*pi when the input limits force the domain
+        below c1/c2 (the largest-volume one that proves is kept).
+    """
+
+    max_e_l_fraction: float = 0.5
+    max_e_psi: float = math.radians(30.0)
+    goal_e_l: float = 0.002
+    goal_e_psi: float = math.radians(0.1)
+    orientation: float | None = None
+    grid: int = 4_000
+    box_steps: int = 10
+    back_off: tuple[float, ...] = (1e-3, 1e-2, 5e-2, 0.2)
+    check_input_limits: bool = True
+    orientation_steps: int = 4
+
+
+@dataclass(frozen=True)
+class Region:
+    """Output-error half-widths and the orientation level :math:`1 - \\cos e \\le \\rho`."""
+
+    e_l: float
+    e_psi: float
+    rho: float
+
+    @property
+    def e_theta_bound(self) -> float:
+        """The orientation error bound in radians."""
+        return math.acos(1.0 - self.rho)
+
+
+@dataclass(frozen=True)
+class BandScan:
+    """Numeric worst case of dV/dt over the parameter box's vertices, along ``e`` in (0, pi).
+
+    ``inner`` is the largest ``|e|`` where some vertex gives dV/dt >= 0 inside the first decrease band
+    (a lower bound on any goal this V can certify); ``outer`` the smallest ``|e|`` past it where that
+    happens again (an upper bound on any domain). ``witness_*`` are (e, vertex index) there.
+    """
+
+    inner: float
+    outer: float
+    witness_inner: tuple[float, int] | None
+    witness_outer: tuple[float, int] | None
+
+    @property
+    def ok(self) -> bool:
+        """True when the scan shows a band of decrease (``0 <= inner < outer``)."""
+        return 0 <= self.inner < self.outer
+
+
+@dataclass(frozen=True)
+class ControllerResult:
+    """One controller's certification: verdict, reason, certified domain, goal and goal envelope.
+
+    Attributes
+    ----------
+    controller, robot, kind : str
+        The controller's name, its robot and its kind (``ctrl.kind``).
+    verdict : Verdict
+        CERTIFIED only when every certificate in ``certificates`` was accepted by the checker.
+    reason : str
+        Why (or, for CERTIFIED, what the certificates assume beyond the config).
+    domain, goal : Region or None
+        The certified invariant domain and the goal reached from it.
+    envelope : Envelope or None
+        Certified bounds on the follower's inputs over its goal (its followers' leader envelope).
+    scans : dict
+        ``name -> BandScan``: the numeric worst cases the claims were placed between.
+    certificates : tuple of (str, Certificate)
+        Every certificate the verdict rests on, by name.
+    seconds : float
+        Wall time of the certification.
+    goal_interval : CertifiedInterval or None
+        The goal's two-sided orientation band (:mod:`verify.formation.bands`), when certified.
+    """
+
+    controller: str
+    robot: str
+    kind: str
+    verdict: Verdict
+    reason: str
+    domain: Region | None
+    goal: Region | None
+    envelope: Envelope | None
+    scans: dict = field(default_factory=dict)  # name -> BandScan
+    certificates: tuple[tuple[str, Certificate], ...] = ()
+    seconds: float = 0.0
+    #: the goal's two-sided orientation band (:mod:`verify.formation.bands`), when certified
+    goal_interval: object | None = None
+
+
+def reference_envelope(formation: Formation) -> Envelope:
+    """The reference robot's input envelope: the theorems' ``V_min``, ``V_max``, ``W_max``."""
+    a = formation.assumptions
+    return Envelope.from_floats(a.V_min, a.V_max, a.W_max)
+
+
+class VertexScan:
+    """An expression of ``e`` (through sin/cos) and the box parameters on an angle grid x every box vertex.
+
+    The expression is recast exactly as :math:`\\sum_{t,k} C_{tk}\\, s^{a_t} c^{b_t}\\, p^{\\alpha_k}`
+    (:func:`verify.formation.internal.recast_polynomial`), so its values are two matrix products,
+    (angle grid x angle monomials) (angle monomials x parameter monomials) and then
+    (parameter monomials x vertices), done in cache-sized blocks of vertices.
+    """
+
+    #: grid x vertices elements per block (2 MiB of float64: the products stay in cache)
+    BLOCK = 1 << 18
+
+    def __init__(self, poly: Polynomial, verts: np.ndarray):
+        angles: dict[tuple, int] = {}
+        monos: dict[tuple, int] = {}
+        entries = []
+        for mono, coef in poly.items():
+            t = angles.setdefault(tuple(mono[:2]), len(angles))
+            k = monos.setdefault(tuple(mono[2:]), len(monos))
+            entries.append((t, k, float(coef)))
+        self.coef = np.zeros((max(len(angles), 1), max(len(monos), 1)))
+        for t, k, c in entries:
+            self.coef[t, k] += c
+        self.angle_exp = np.array(list(angles) or [(0, 0)], dtype=float)
+        self.param_exp = np.array(list(monos) or [(0,) * verts.shape[1]], dtype=float).reshape(-1, verts.shape[1])
+        self.verts = verts
+
+    @classmethod
+    def of(cls, model: InternalModel, expr, verts: np.ndarray):
+        return cls(model.polynomial(expr), verts)
+
+    def angle_factor(self, es: np.ndarray) -> np.ndarray:
+        """(grid x parameter monomials): the angle part of every parameter monomial's coefficient."""
+        s, c = np.sin(es)[:, None], np.cos(es)[:, None]
+        basis = s ** self.angle_exp[:, 0] * c ** self.angle_exp[:, 1]
+        return basis @ self.coef
+
+    def blocks(self, n_grid: int):
+        """``(start, parameter monomials x vertices of the block)`` over the vertices."""
+        step = max(1, self.BLOCK // max(n_grid, 1))
+        for start in range(0, len(self.verts), step):
+            part = self.verts[start:start + step]
+            mono = np.ones((len(self.param_exp), len(part)))
+            for i in range(part.shape[1]):
+                exps = self.param_exp[:, i]
+                if exps.any():
+                    mono *= part[:, i][None, :] ** exps[:, None]
+            yield start, mono
+
+
+def vertex_array(model: InternalModel) -> np.ndarray:
+    """The box's vertices (the order of :func:`proofs.formation_claims.vertices`) as floats."""
+    return _box_vertices(tuple(model.box)).copy()
+
+
+@lru_cache(maxsize=64)
+def _box_vertices(box) -> np.ndarray:
+    sides = [(float(lo),) if lo == hi else (float(lo), float(hi)) for lo, hi in box]
+    grids = np.meshgrid(*[np.array(s) for s in sides], indexing="ij")
+    return np.stack([g.ravel() for g in grids], axis=-1).reshape(-1, len(box))
+
+
+def scan_band(model: InternalModel, grid: int) -> BandScan:
+    """Scan dV/dt = sin(e) e' at every vertex of the parameter box (exact worst case for multilinear e')."""
+    es = np.linspace(math.pi / grid, math.pi * (1 - 1 / grid), grid)
+    scan = VertexScan.of(model, model.e_dot, vertex_array(model))
+    worst = np.full(es.shape, -np.inf)
+    arg = np.zeros(es.shape, dtype=int)
+    g_pos = np.sin(es)[:, None] * scan.angle_factor(es)
+    g_neg = np.sin(-es)[:, None] * scan.angle_factor(-es)
+    rows = np.arange(len(es))
+    with np.errstate(all="ignore"):
+        for start, mono in scan.blocks(len(es)):
+            vals = np.maximum(g_pos @ mono, g_neg @ mono)
+            best = vals.argmax(axis=1)
+            top = vals[rows, best]
+            better = top > worst
+            worst = np.where(better, top, worst)
+            arg = np.where(better, best + start, arg)
+    good = worst < 0
+    if not good.any():
+        return BandScan(math.pi, 0.0, (float(es[-1]), int(arg[-1])), None)
+    i1 = int(np.argmax(good))
+    rest = good[i1:]
+    i2 = i1 + (int(np.argmin(rest)) if not rest.all() else len(rest))
+    inner = float(es[i1 - 1]) if i1 > 0 else 0.0
+    outer = float(es[i2]) if i2 < len(es) else math.pi
+    w_in = (inner, int(arg[i1 - 1])) if i1 > 0 else None
+    w_out = (outer, int(arg[i2])) if i2 < len(es) else None
+    return BandScan(inner, outer, w_in, w_out)
+
+
+def orientation_level(e: float) -> float:
+    """The level :math:`1 - \\cos e` of the orientation error ``e``."""
+    return 1.0 - math.cos(e)
+
+
+def short_rational(x: float, up: bool) -> Fraction:
+    """A short rational just above (``up``) or below ``x``."""
+    q = Fraction(x).limit_denominator(10**6)
+    step = Fraction(1, 10**6)
+    while (q < x) if up else (q > x):
+        q += step if up else -step
+    return q
+
+
+def certify_band(model: InternalModel, inner: float, outer: float, back_off) -> tuple:
+    """Try claimed levels between the numeric worst cases, backing off until the checker accepts."""
+    last = None
+    for margin in back_off:
+        lo = short_rational(orientation_level(inner) * (1 + margin) + 1e-9, up=True)
+        hi = short_rational(orientation_level(outer) * (1 - margin), up=False)
+        if not 0 < lo < hi < 2:
+            continue
+        result = certify_claim(Claim("angle_band", model.system, AngleBandData(lo, hi, model.spec)))
+        last = result
+        if result.verdict is Verdict.CERTIFIED:
+            return result, lo, hi
+    return last, None, None
+
+
+def certify_envelope(model: InternalModel, rho: Fraction, back_off) -> tuple[Envelope | None, list, str]:
+    """Certified bounds on the follower's (v, w) over its goal: ``angle_bound`` claims, exact."""
+    fv, fw, _ = _input_functions(model.follower_inputs, None, model.parameters)
+    e_max = math.acos(1 - float(rho))
+    es = np.linspace(-e_max, e_max, 2001)[:, None]
+    verts = np.array([[float(x) for x in v] for v in vertices(model.box)])
+    cols = [verts[:, k][None, :] for k in range(verts.shape[1])]
+    shape = (len(es), len(verts))  # every vertex at once: the numeric guess the exact claims then prove
+    v = np.broadcast_to(fv(es, *cols), shape)
+    w = np.broadcast_to(fw(es, *cols), shape)
+    vmin, vmax, wabs = float(v.min()), float(v.max()), float(np.abs(w).max())
+    certs = []
+    v_poly, w_poly = (model.polynomial(x) for x in model.follower_inputs)
+    for margin in back_off:
+        pad = margin * max(1.0, abs(vmax), wabs)
+        bounds = {"v_max": (v_poly, short_rational(vmax + pad, True)),
+                  "v_min": (-v_poly, short_rational(-(vmin - pad), True)),
+                  "w_max": (w_poly, short_rational(wabs + pad, True)),
+                  "w_min": (-w_poly, short_rational(wabs + pad, True))}
+        certs = []
+        failed = ""
+        for name, (p, upper) in bounds.items():
+            quantity = ("-" if name.endswith("_min") else "") + name[0] if model.spec is not None else None
+            r = certify_claim(Claim("angle_bound", model.system,
+                                    AngleBoundData(p, upper, rho, model.spec, quantity)))
+            if r.verdict is not Verdict.CERTIFIED:
+                failed = f"{name}: {r.reason}"
+                break
+            certs.append((f"envelope_{name}", r.certificate))
+        if not failed:
+            v_lo = -bounds["v_min"][1]
+            env = Envelope(v_lo, bounds["v_max"][1], bounds["w_max"][1])
+            return env, certs, ""
+    return None, [], failed
+
+
+def validity_margin(formation: Formation, l_d: float, d: float) -> float:
+    """Room for a separation error around ``l_d``: above the offset ``d`` and below the range ``r2``."""
+    return min(l_d - d, formation.sensors.r2 - l_d)
+
+
+#: The domain claim is decrease on the thin band [(1 - DOMAIN_BAND) e_req, e_req] of orientation error: enough
+#: for {1 - cos e <= rho_D} to be invariant (trajectories cannot cross its boundary outwards).
+DOMAIN_BAND = 0.02
+
+
+def certify_domain_band(model: InternalModel, e_required: float, back_off) -> tuple:
+    """``angle_band`` on the thin band just inside ``1 - cos e = rho(e_required)``; ``(result, rho_D)``."""
+    last = None
+    for margin in back_off:
+        hi = short_rational(orientation_level(e_required) * (1 - margin / 10), up=False)
+        lo = short_rational(orientation_level(e_required * (1 - DOMAIN_BAND)), up=True)
+        if not 0 < lo < hi < 2:
+            continue
+        last = certify_claim(Claim("angle_band", model.system, AngleBandData(lo, hi, model.spec)))
+        if last.verdict is Verdict.CERTIFIED:
+            return last, hi
+    return last, None
+
+
+def robot_limits(robot) -> list[tuple[int, float]]:
+    """``(input index, limit)`` for the robot's declared limits (0: v, 1: w)."""
+    if robot is None:
+        return []
+    return [(k, lim) for k, lim in enumerate((robot.v_max, robot.w_max)) if lim is not None]
+
+
+def inputs_within(model: InternalModel, e_max: float, robot, grid: int = 400) -> bool:
+    """Numeric vertex scan: do the follower's |v|, |w| stay inside the robot's limits for |e| <= e_max?
+
+    A prefilter for the exact ``angle_bound`` claims of :func:`certify_input_limits` (vertices decide
+    for multilinear inputs; the grid in ``e`` is what makes it numeric).
+    """
+    if not robot_limits(robot):
+        return True
+    es = np.linspace(-e_max, e_max, grid)
+    verts = vertex_array(model)
+    scans = [VertexScan.of(model, x, verts) for x in model.follower_inputs]
+    scale_scan = None if model.input_scale is None else VertexScan.of(model, model.input_scale, verts)
+    factors = [s.angle_factor(es) for s in scans]
+    scale_factor = None if scale_scan is None else scale_scan.angle_factor(es)
+    limits = robot_limits(robot)
+    with np.errstate(all="ignore"):
+        for (_, mono), *others in zip(scans[0].blocks(len(es)), *(s.blocks(len(es)) for s in scans[1:]),
+                                      *([scale_scan.blocks(len(es))] if scale_scan is not None else []),
+                                      strict=True):
+            monos = [mono] + [m for _, m in others]
+            scale = 1.0
+            if scale_factor is not None:
+                scale = scale_factor @ monos[-1]
+                if not np.all(scale > 0):
+                    return False
+            for k, limit in limits:
+                if np.abs((factors[k] @ monos[k]) / scale).max() > limit:
+                    return False
+    return True
+
+
+@lru_cache(maxsize=64)
+def _input_functions(inputs, scale, parameters):
+    """numpy functions ``(v, w, scale)`` of ``(e, *parameters)`` (lambdify is slow: cached per model law)."""
+    syms = [E] + [sp.Symbol(p, real=True) for p in parameters]
+    fv, fw = (sp.lambdify(syms, x, "numpy", cse=True) for x in inputs)
+    return fv, fw, (None if scale is None else sp.lambdify(syms, scale, "numpy", cse=True))
+
+
+def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required: float,
+                       steps: int, grid: int, robot=None, memo: dict | None = None):
+    """Bisect the scale of the output box so the scan still shows decrease out to ``e_required``.
+
+    With ``robot`` given, the box must also keep the follower's inputs inside the robot's limits.
+    Returns ``(scale, box, model, scan)`` for the largest scale found, or None.
+    """
+    best = None
+    lo, hi = 0.0, 1.0
+    if robot is not None:
+        # fail fast: if even the smallest box tried needs more than the limits, no box will do
+        tiny = 0.5 ** steps
+        model = make_model(OutputBox(short_rational(e_l_max * tiny, up=False),
+                                     short_rational(e_psi_max * tiny, up=False)))
+        if not inputs_within(model, e_required, robot):
+            return None
+    for step in range(steps + 1):
+        scale = hi if step == 0 else 0.5 * (lo + hi)
+        box = OutputBox(short_rational(e_l_max * scale, up=False), short_rational(e_psi_max * scale, up=False))
+        if memo is not None and box in memo:
+            model, scan = memo[box]  # the scan does not depend on e_required: reuse it across orientations
+        else:
+            model = make_model(box)
+            scan = scan_band(model, min(grid, 500))  # coarse: the exact check decides afterwards
+            if memo is not None:
+                memo[box] = (model, scan)
+        inside = e_required * (1 - 1.5 * DOMAIN_BAND) > scan.inner and scan.outer > e_required * (1 + DOMAIN_BAND)
+        if scan.ok and inside and inputs_within(model, e_required, robot):
+            best = (scale, box, model, scan)
+            if step == 0:
+                break
+            lo = scale
+        else:
+            hi = scale
+    return best
+
+
+def orientation_domain(search, prove, e_required: float, e_goal: float, may_shrink: bool, steps: int):
+    """The domain at orientation bound ``e_required``, or (``may_shrink``) the largest one below it.
+
+    ``search(e) -> (scale, ..., scan) | None`` finds an output box numerically (``scale``: its size as a
+    fraction of the largest tried; inputs inside the limits when they are checked) and
+    ``prove(e, made) -> ((region, certificates) | None, reason)`` certifies it exactly. Input limits can
+    force the orientation bound below the theorems' c*pi; then ``steps`` bounds between the goal's
+    ``e_goal`` (the domain must contain the goal) and ``e_required`` are searched and proved in order
+    of the domain's volume, :math:`\text{scale}^2 e` (a thin box at a wide angle is as useless to a
+    prepares relation as a wide box at a thin one). Returns ``((proved, scan) | None, e, reason)``.
+    """
+    why = ""
+
+    def attempt(e, made):
+        nonlocal why
+        if made is None:
+            return None
+        proved, reason = prove(e, made)
+        if proved is None:
+            why = reason
+            return None
+        return proved, made[-1]
+
+    best = attempt(e_required, search(e_required))
+    if best is not None or not may_shrink:
+        return best, e_required, why
+    lo = e_goal * 1.02
+    if lo >= e_required:
+        return None, e_required, why
+    ladder = [lo + (e_required - lo) * k / steps for k in range(steps - 1, -1, -1)]
+    found = [(e, made) for e in ladder if (made := search(e)) is not None]
+    for e, made in sorted(found, key=lambda em: -(em[1][0] ** 2) * em[0]):
+        got = attempt(e, made)
+        if got is not None:
+            return got, e, ""
+    why = (f"no domain between the goal's |e| <= {math.degrees(e_goal):.1f} deg and c*pi = "
+           f"{math.degrees(e_required):.1f} deg keeps the inputs inside the robot's limits"
+           + (f" ({why})" if why else ""))
+    return None, e_required, why
+
+
+def shrink_note(robot, name: str, e_dom: float, e_required: float) -> str:
+    """The reason a domain below the theorems' ``name``*pi (c1, c2) carries: the robot's limits forced it."""
+    return (f"orientation domain |e| <= {math.degrees(e_dom):.1f} deg < {name}*pi = "
+            f"{math.degrees(e_required):.1f} deg: the largest-volume domain found that keeps {robot.name}'s "
+            f"inputs inside v_max={robot.v_max}, w_max={robot.w_max} (certified)")
+
+
+
+def certify_goal_interval(model: InternalModel, scan: BandScan, certs: list):
+    """The goal's two-sided band (certificate ``goal_interval`` appended to ``certs``), or None.
+
+    Parameters
+    ----------
+    model : InternalModel
+        The goal's internal model.
+    scan : BandScan
+        Its symmetric scan (the window the two ends are searched in).
+    certs : list
+        ``(name, certificate)`` pairs; the ``goal_interval`` certificate is appended when certified.
+
+    Returns
+    -------
+    CertifiedInterval or None
+    """
+    interval, _ = goal_interval(model, scan.inner, scan.outer)
+    if interval is not None:
+        certs.append(("goal_interval", interval.certificate))
+    return interval
+
+
+def unchecked_limits_note(robot) -> str:
+    """The reason a certificate of the unsaturated loop carries (empty when the robot declares no limits)."""
+    if robot.v_max is None and robot.w_max is None:
+        return ""
+    return (f"certified for the unsaturated loop: {robot.name}'s input limits (v_max={robot.v_max}, "
+            f"w_max={robot.w_max}) are not checked (use --check-input-limits)")
+
+
+def certify_input_limits(robot, model: InternalModel, rho: Fraction) -> tuple[list, str]:
+    r"""Exact ``angle_bound`` claims that the follower's inputs stay inside the robot's limits on the domain.
+
+    Why this makes the certificates hold for the saturated robot: on the closed domain the unsaturated
+    law never reaches a limit, so the saturated and the unsaturated vector fields agree there; the domain
+    is invariant for the latter, hence for the former, and the goal claims are reached inside it.
+    With a positive ``model.input_scale`` :math:`D` (SSC: the inputs are :math:`N/D`), :math:`|N/D| \le u`
+    is claimed as :math:`\pm N - u D \le 0`. Returns (certificates, reason).
+    """
+    if not robot_limits(robot):
+        return [], ""
+    scaled = model.input_scale is not None
+    scale = model.polynomial(model.input_scale) if scaled else None
+    checks = []
+    for k, limit in robot_limits(robot):
+        p = model.polynomial(model.follower_inputs[k])
+        name = ("v", "w")[k]
+        bound = to_fraction(limit)
+        for q, tag in ((p, "max"), (-p, "min")):
+            if scaled:
+                checks.append((f"limit_{name}_{tag}", q - scale * Polynomial.constant(q.variables, bound),
+                               Fraction(0), limit, None))
+            else:
+                checks.append((f"limit_{name}_{tag}", q, bound, limit, ("-" if tag == "min" else "") + name))
+    spec = model.spec
+    if spec is not None:  # the limit claims name the robot's limits they are about
+        spec = dataclasses.replace(spec, v_max=None if robot.v_max is None else to_fraction(robot.v_max),
+                                   w_max=None if robot.w_max is None else to_fraction(robot.w_max))
+    certs = []
+    for name, p, upper, limit, quantity in checks:
+        data = AngleBoundData(p, upper, rho, spec, quantity) if spec is not None and quantity else \
+            AngleBoundData(p, upper, rho)
+        r = certify_claim(Claim("angle_bound", model.system, data))
+        if r.verdict is not Verdict.CERTIFIED:
+            which = "speed" if "_v_" in name else "turn rate"
+            return [], f"the domain needs a {which} beyond the robot's limit {limit:g}: {r.reason[:120]}"
+        certs.append((name, r.certificate))
+    return certs, ""
+
+
+def union_envelope(envs: list[Envelope]) -> Envelope:
+    """The smallest envelope containing every one of ``envs`` (a robot's whole palette)."""
+    return Envelope(min(e.v_lo for e in envs), max(e.v_hi for e in envs), max(e.w for e in envs))
+
+
+@dataclass(frozen=True)
+class GoalBand:
+    """The goal stage of a pipeline: the goal model's scan and its certified band (when one is).
+
+    Attributes
+    ----------
+    scan : BandScan
+        The numeric worst case over the goal's parameter box.
+    result : object or None
+        The last ``angle_band`` attempt (its ``reason`` says why none was accepted), None when the scan
+        showed no band or no level was admissible.
+    rho : Fraction or None
+        The certified goal level :math:`\\rho_G` (None: not certified).
+    rho_outer : Fraction or None
+        The outer level the band is entered from (a domain's level must not exceed it).
+    """
+
+    scan: BandScan
+    result: object | None
+    rho: Fraction | None
+    rho_outer: Fraction | None
+
+    @property
+    def unbounded(self) -> bool:
+        """True when the scan shows no orientation band at all (the kind reports REFUTED)."""
+        return not self.scan.ok
+
+
+def certify_goal_band(model: InternalModel, options: DomainOptions) -> GoalBand:
+    """Scan the goal model and certify its band (stages 1 and 2 of the module docstring).
+
+    Parameters
+    ----------
+    model : InternalModel
+        The internal dynamics with converged outputs (the goal's output box).
+    options : DomainOptions
+        ``grid`` (the scan) and ``back_off`` (the levels tried).
+
+    Returns
+    -------
+    GoalBand
+    """
+    scan = scan_band(model, options.grid)
+    if not scan.ok:
+        return GoalBand(scan, None, None, None)
+    result, rho, rho_outer = certify_band(model, scan.inner, scan.outer, options.back_off)
+    return GoalBand(scan, result, rho, rho_outer)
+
+
+def limited_robot(formation: Formation, robot_name: str, options: DomainOptions):
+    """The robot whose input limits the certificates must respect, or None (none declared, or not checked)."""
+    robot = formation.robot(robot_name)
+    return robot if options.check_input_limits and robot_limits(robot) else None
+
+
+def required_orientation(formation: Formation, options: DomainOptions, constant: str) -> float:
+    """The domain's orientation bound [rad]: ``options.orientation`` or the theorems' ``constant`` (c1, c2) times pi."""
+    c = options.orientation if options.orientation is not None else getattr(formation.assumptions, constant)
+    return c * math.pi
+
+
+def prove_domain(model: InternalModel, e_required: float, rho_outer: Fraction, options: DomainOptions, limited,
+                 extra=None) -> tuple[Fraction | None, list, str]:
+    """Prove one candidate domain exactly (stages 3 and 4): its invariant band, extra claims, input limits.
+
+    Parameters
+    ----------
+    model : InternalModel
+        The candidate domain's internal model.
+    e_required : float
+        The orientation bound [rad] the domain is asked for.
+    rho_outer : Fraction
+        The goal band's outer level: a domain level above it is not entered into the goal.
+    options : DomainOptions
+        ``back_off`` for the levels tried.
+    limited : Robot or None
+        The robot whose input limits are proved on the domain (:func:`limited_robot`).
+    extra : callable or None
+        ``extra() -> (certificates, reason)``: the kind's own claims on the domain (SSC: nonsingularity),
+        proved after the band and before the limits; a non-empty ``reason`` rejects the candidate.
+
+    Returns
+    -------
+    rho_D : Fraction or None
+        The certified domain level (None: not proved, see ``reason``).
+    certificates : list
+        ``(name, certificate)``: ``domain``, the extra ones, then the ``limit_*`` ones.
+    reason : str
+    """
+    dom_res, rho_d = certify_domain_band(model, e_required, options.back_off)
+    if rho_d is None or rho_d > rho_outer:
+        return None, [], f"domain: {dom_res.reason if dom_res else 'no admissible level'}"
+    proved = [("domain", dom_res.certificate)]
+    if extra is not None:
+        more, why = extra()
+        if why:
+            return None, [], why
+        proved += more
+    if limited is not None:
+        limit_certs, why = certify_input_limits(limited, model, rho_d)
+        if why:
+            return None, [], why
+        proved += limit_certs
+    return rho_d, proved, ""
+
+
+def domain_note(robot, options: DomainOptions, e_dom: float, e_required: float, constant: str) -> str:
+    """The note a certified domain carries: unchecked limits, or the shrink below ``constant``*pi."""
+    note = unchecked_limits_note(robot) if not options.check_input_limits else ""
+    if e_dom < e_required:
+        note = shrink_note(robot, constant, e_dom, e_required)
+    return note
+
+
+def region_level(region: Region) -> Fraction:
+    """The region's orientation level as the short rational the inclusion claims state (grid 1e-9)."""
+    return Fraction(region.rho).limit_denominator(10**9)
+
+
+def contains_goal(domain: Region | None, goal: Region | None) -> bool:
+    """A certified domain must contain its own goal (output half-widths and orientation level, same side)."""
+    if domain is None or goal is None:
+        return False
+    if getattr(domain, "side", None) != getattr(goal, "side", None):
+        return False
+    return domain.e_l >= goal.e_l and domain.e_psi >= goal.e_psi and domain.rho >= goal.rho
+
+
+def leader_goals(results: dict[str, ControllerResult]) -> dict[str, GoalSpec]:
+    """Controller name -> its certified goal as half-widths (the pose enclosures of :mod:`.geometry` use them)."""
+    return {name: GoalSpec(r.goal.e_l, r.goal.e_psi, r.goal.e_theta_bound)
+            for name, r in results.items() if r.goal is not None}
