@@ -23,11 +23,10 @@ import typing
 from pathlib import Path
 
 import sympy as sp
-import yaml
 from pydantic import ValidationError
 
 from . import schema
-from .errors import InputError
+from .errors import ConfigError
 from .expr import ExpressionError, parse_expression, parse_guard
 from .formation import (
     SBC,
@@ -51,30 +50,11 @@ from .formation import (
     ssc_point,
 )
 from .guards import guard_symbols
+from .yaml_io import parse_yaml_mapping, read_yaml_mapping
 
 __all__ = ["ConfigError", "load_config", "load_config_text", "build_formation", "parse_angle"]
 
 _MAX_BYTES = 2_000_000
-
-
-class ConfigError(InputError):
-    """A config file is unreadable or invalid.
-
-    ``str()`` is one line ``FILE: KEY: reason`` per problem; :attr:`key` and :attr:`reason` are the
-    first problem's, :attr:`problems` the list of every ``(key, reason)``.
-    """
-
-    def __init__(self, file: str, key: str, reason: str, more: list[tuple[str, str]] | None = None):
-        key = _printable(key)
-        self.file, self.key, self.reason = file, key, " ".join(str(reason).split())
-        self.problems = [(key, self.reason)] + [(_printable(k), " ".join(str(r).split())) for k, r in (more or [])]
-        super().__init__("\n".join(f"{file}: {k or '<root>'}: {r}" for k, r in self.problems))
-
-
-def _printable(key) -> str:
-    """A key as one printable line: control characters (a key may hold any, e.g. ``\\r``) are escaped."""
-    text = str(key)
-    return "".join(ch if ch.isprintable() else ch.encode("unicode_escape").decode("ascii") for ch in text)
 
 
 class _Skip(Exception):
@@ -123,38 +103,15 @@ def load_config(path: str | Path) -> Formation:
         Every problem of the file, one ``FILE: KEY: reason`` line each.
     """
     path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(str(path), "", "file not found") from None
-    except IsADirectoryError:
-        raise ConfigError(str(path), "", "is a directory, not a config file") from None
-    except OSError as exc:
-        raise ConfigError(str(path), "", f"cannot read: {exc.strerror}") from None
-    if len(raw) > _MAX_BYTES:
-        raise ConfigError(str(path), "", f"file larger than {_MAX_BYTES} bytes")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError(str(path), "", "not UTF-8 text") from None
-    return load_config_text(text, str(path), source=path)
+    return _load_data(read_yaml_mapping(path, "config file", _MAX_BYTES), str(path), path)
 
 
 def load_config_text(text: str, file: str = "<string>", source: Path | None = None) -> Formation:
     """Like :func:`load_config` for YAML text (``file`` names it in error messages)."""
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        problem = getattr(exc, "problem", None) or "invalid YAML"
-        raise ConfigError(file, "", f"not valid YAML{where}: {problem}") from None
-    except RecursionError:
-        raise ConfigError(file, "", "not valid YAML: nested too deeply") from None
-    if data is None:
-        raise ConfigError(file, "", "empty file")
-    if not isinstance(data, dict):
-        raise ConfigError(file, "", f"expected a mapping at the top level, got {type(data).__name__}")
+    return _load_data(parse_yaml_mapping(text, file), file, source)
+
+
+def _load_data(data: dict, file: str, source: Path | None) -> Formation:
     known = list(schema.ConfigSpec.model_fields)
     if not any(k in known for k in data):
         raise ConfigError(file, "", f"not a formcert config: no known top-level key (expected {', '.join(known)})")

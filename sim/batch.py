@@ -25,7 +25,6 @@ size and thread count.
 
 from __future__ import annotations
 
-import platform
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
@@ -33,6 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hybrid.formation import SBC, SSC, AutonNavig, CircleObstacle, Formation, SDoC, _toposort
+from hybrid.provenance import versions
 
 from . import ekf as ekf_mod
 from .controllers import auton_navig_law, relative_geometry, sbc_law, sdoc_law, ssc_law, wrap_angle
@@ -41,18 +41,7 @@ from .obstacles import nearest_obstacle, obstacle_distance
 from .sensors import observe_pairs
 from .supervisor import ChatterEvent, SingularityEvent, Supervisor, SupervisorOptions, SwitchEvent
 
-__all__ = ["SimulationOptions", "SimulationResult", "simulate", "initial_poses", "versions", "ekf_pairs"]
-
-
-def versions() -> dict[str, str]:
-    """Versions of what produced a result."""
-    try:
-        from importlib.metadata import version
-
-        formcert = version("formcert")
-    except Exception:  # pragma: no cover - source tree without metadata
-        formcert = "unknown"
-    return {"formcert": formcert, "numpy": np.__version__, "python": platform.python_version()}
+__all__ = ["SimulationOptions", "SimulationResult", "simulate", "initial_poses", "ekf_pairs"]
 
 
 # copies per block of the EKF and RK4 loops: large enough that numpy's per-call cost is small against the

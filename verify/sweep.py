@@ -43,9 +43,7 @@ import fnmatch
 import io
 import itertools
 import math
-import os
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -60,6 +58,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictBool, StrictInt, Strict
 from hybrid import schema as config_schema
 from hybrid.config import ConfigError, _clean_loc, load_config_text
 from hybrid.errors import InputError
+from hybrid.yaml_io import read_yaml_mapping
 from verify.campaign import (
     ChunkOutcome,
     ChunkStore,
@@ -70,6 +69,7 @@ from verify.campaign import (
 )
 from verify.campaign.engine import CampaignResult
 from verify.composition import CompositionOptions, check_composition
+from verify.files import atomic_write_bytes
 from verify.formation.domains import DomainOptions
 from verify.formation.prepares import PreparesOptions
 
@@ -331,33 +331,8 @@ def _fail(file: str, key: str, reason: str):
     raise ConfigError(file, key, reason)
 
 
-def _read_yaml(path: str | Path, what: str) -> Any:
-    path = Path(path)
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        _fail(str(path), "", "file not found")
-    except IsADirectoryError:
-        _fail(str(path), "", f"is a directory, not a {what}")
-    except OSError as exc:
-        _fail(str(path), "", f"cannot read: {exc.strerror}")
-    if len(raw) > _MAX_BYTES:
-        _fail(str(path), "", f"file larger than {_MAX_BYTES} bytes")
-    try:
-        data = yaml.safe_load(raw.decode("utf-8"))
-    except UnicodeDecodeError:
-        _fail(str(path), "", "not UTF-8 text")
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        _fail(str(path), "", f"not valid YAML{where}: {getattr(exc, 'problem', None) or 'invalid YAML'}")
-    except RecursionError:
-        _fail(str(path), "", "not valid YAML: nested too deeply")
-    if data is None:
-        _fail(str(path), "", "empty file")
-    if not isinstance(data, dict):
-        _fail(str(path), "", f"expected a mapping at the top level, got {type(data).__name__}")
-    return data
+def _read_yaml(path: str | Path, what: str) -> dict:
+    return read_yaml_mapping(path, what, _MAX_BYTES)
 
 
 def load_config_raw(path: str | Path) -> dict:
@@ -867,22 +842,6 @@ def table_rows(result: SweepResult) -> list[dict[str, Any]]:
     return out
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Temp file + rename: a reader (or a crash) never sees half a table."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; a table is as readable as any file the user writes
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def _cell(value: Any) -> str:
     if value is None:
         return ""
@@ -901,7 +860,7 @@ def write_table(result: SweepResult, directory: str | Path) -> list[Path]:
     for row in rows:
         writer.writerow([_cell(row.get(c)) for c in columns])
     written = [directory / "table.csv"]
-    _atomic_write_bytes(written[0], buffer.getvalue().encode())
+    atomic_write_bytes(written[0], buffer.getvalue().encode())
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
@@ -911,7 +870,7 @@ def write_table(result: SweepResult, directory: str | Path) -> list[Path]:
     sink = pa.BufferOutputStream()
     pq.write_table(table, sink)
     written.append(directory / "table.parquet")
-    _atomic_write_bytes(written[1], sink.getvalue().to_pybytes())
+    atomic_write_bytes(written[1], sink.getvalue().to_pybytes())
     return written
 
 

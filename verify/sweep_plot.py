@@ -18,7 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from hybrid.errors import InputError
-from verify.sweep import _atomic_write_bytes, required_ids
+from verify.files import atomic_write_bytes
+from verify.sweep import required_ids
 
 _MARK = {"CERTIFIED": "\u2713", "REFUTED": "\u2717", "INCONCLUSIVE": "?"}
 
@@ -166,7 +167,7 @@ def plot_robustness_map(result, path: str | Path) -> Path:
     buffer = io.BytesIO()
     fig.savefig(buffer, format=fmt, dpi=120, bbox_inches="tight")
     plt.close(fig)
-    _atomic_write_bytes(path, buffer.getvalue())
+    atomic_write_bytes(path, buffer.getvalue())
     return path
 
 

@@ -26,10 +26,11 @@ from pathlib import Path
 from typing import Any
 
 import sympy as sp
-import yaml
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
+from hybrid.errors import ConfigError
 from hybrid.expr import ExpressionError, parse_expression
+from hybrid.yaml_io import parse_yaml_mapping
 from proofs.certificate import AngleRecast, OriginalSystem, SystemSpec
 from proofs.exact_psd import ldl_psd
 from proofs.exceptions import PolynomialError
@@ -298,11 +299,9 @@ def _build(model: _Model, where: str) -> LoadedSystem:
 
 def load_system_text(text: str, where: str = "<string>") -> LoadedSystem:
     try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise SystemFileError(f"{where}: not valid YAML: {str(exc).splitlines()[0]}") from None
-    if not isinstance(data, dict):
-        raise SystemFileError(f"{where}: expected a mapping at the top level")
+        data = parse_yaml_mapping(text, where, "system file")
+    except ConfigError as exc:
+        raise SystemFileError(f"{where}: {exc.reason}") from None
     try:
         model = _Model.model_validate(data)
     except ValidationError as exc:

@@ -21,11 +21,12 @@ import hashlib
 import json
 import os
 import pickle
-import tempfile
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+
+from verify.files import atomic_write_bytes
 
 from .errors import CampaignInputError
 
@@ -129,23 +130,6 @@ def _hash_parameters(parameters: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(parameters, sort_keys=True).encode()).hexdigest()
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that readers see either the old file or the complete new one."""
-    fd, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as handle:
-            handle.write(data)
-            handle.flush()
-            os.fsync(handle.fileno())  # the rename must not overtake the data on a power cut
-        os.replace(temporary, path)
-    except BaseException:
-        try:
-            os.unlink(temporary)
-        except FileNotFoundError:
-            pass
-        raise
-
-
 class ChunkStore:
     """Keep finished chunks of one campaign in ``directory`` (created if missing).
 
@@ -209,7 +193,8 @@ class ChunkStore:
 
             manifest = {"format": _FORMAT, "params_hash": params_hash, "parameters": parameters,
                         "formcert": __version__}
-            _atomic_write(self.manifest_path, (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode())
+            atomic_write_bytes(self.manifest_path, (json.dumps(manifest, indent=2, sort_keys=True) + "\n").encode(),
+                               durable=True, private=True)
         self._params_hash = params_hash
         return params_hash
 
@@ -252,4 +237,5 @@ class ChunkStore:
         params_hash = self._require_open()
         record = {"index": index, "params_hash": params_hash, "value": value, "seconds": seconds,
                   "attempts": attempts, "worker": worker}
-        _atomic_write(self.chunk_path(index), pickle.dumps(record, protocol=pickle.HIGHEST_PROTOCOL))
+        atomic_write_bytes(self.chunk_path(index), pickle.dumps(record, protocol=pickle.HIGHEST_PROTOCOL),
+                           durable=True, private=True)

@@ -12,22 +12,16 @@ from __future__ import annotations
 import json
 import math
 import os
-import platform
 import sys
-import tempfile
 import threading
 import time
 from pathlib import Path
 
-from hybrid.errors import InputError
+from verify.files import OutputError, atomic_write_text
 
 #: the unit convention of every JSON report (stated in the file under ``units``)
 UNITS = ("SI units: lengths in m, times in s, speeds in m/s, turn rates in rad/s; angles in rad, except keys "
          "ending in _deg (degrees)")
-
-
-class OutputError(InputError):
-    """An output path cannot be written."""
 
 
 def add_config_argument(parser) -> None:
@@ -39,20 +33,6 @@ def load(path: str):
     from hybrid.config import load_config
 
     return load_config(path)
-
-
-def versions() -> dict[str, str]:
-    """Versions of everything that can change a result (recorded in every report)."""
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"python": platform.python_version(), "platform": platform.platform()}
-    for pkg in ("formcert", "numpy", "scipy", "sympy", "cvxpy", "clarabel", "scs", "casadi", "z3-solver",
-                "python-flint"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = "not installed"
-    return out
 
 
 # ---- output paths, checked before any work ---------------------------------------------------------
@@ -161,26 +141,8 @@ def json_text(data, kind: str | None = None) -> str:
 
 
 def write_text_atomic(path: str | os.PathLike, text: str) -> None:
-    """Write text so that a reader never sees half a file (temp file + rename)."""
-    path = Path(path)
-    if path.exists() and path.is_dir():
-        raise OutputError(f"{path}: is a directory")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.exists():
-        raise OutputError(f"{path}: directory {parent} does not exist")
-    fd, tmp = tempfile.mkstemp(dir=parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        # mkstemp creates the file 0600; a report is an ordinary file: the mode open() would give it
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write text so that a reader never sees half a file (see :mod:`verify.files`)."""
+    atomic_write_text(path, text)
 
 
 def write_json_atomic(path: str | os.PathLike, data, kind: str | None = None) -> None:

@@ -5,7 +5,9 @@ from __future__ import annotations
 import math
 from dataclasses import asdict
 
-from ._common import Progress, add_config_argument, check_output_file, load, versions, write_json_atomic
+from hybrid.provenance import versions
+
+from ._common import Progress, add_config_argument, check_output_file, load, write_json_atomic
 
 
 def add_parser(subparsers):

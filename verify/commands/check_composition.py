@@ -6,6 +6,7 @@ import json
 import math
 import textwrap
 
+from hybrid.provenance import versions
 from verify.composition import (
     CompositionOptions,
     check_composition,
@@ -22,7 +23,6 @@ from ._common import (
     check_output_dir,
     check_output_file,
     load,
-    versions,
     write_json_atomic,
 )
 

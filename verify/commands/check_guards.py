@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from dataclasses import asdict
 
-from ._common import add_config_argument, check_output_file, load, versions, write_json_atomic
+from hybrid.provenance import versions
+
+from ._common import add_config_argument, check_output_file, load, write_json_atomic
 
 
 def add_parser(subparsers):

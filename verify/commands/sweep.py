@@ -18,9 +18,10 @@ import time
 from pathlib import Path
 
 from hybrid.errors import InputError
+from hybrid.provenance import versions
 from verify.campaign import add_executor_arguments, executor_from_args
 
-from ._common import Progress, check_output_dir, check_output_file, versions, write_json_atomic
+from ._common import Progress, check_output_dir, check_output_file, write_json_atomic
 
 __all__ = ["add_parser", "run"]
 

@@ -79,7 +79,7 @@ def build_report(formation: Formation, options: ReportOptions = ReportOptions(),
     -------
     ReportData
     """
-    from verify.commands._common import versions
+    from hybrid.provenance import versions
     from verify.composition import CompositionOptions, check_composition
     from verify.formation.domains import DomainOptions
 

@@ -300,8 +300,9 @@ def write_report(data: ReportData, directory: str | Path, progress=None) -> dict
     dict of str to pathlib.Path
         ``html``, ``markdown``, ``json``, ``composition`` and each figure.
     """
+    from hybrid.provenance import versions
     from sim.plots import plot_montecarlo, plot_simulation
-    from verify.commands._common import versions, write_json_atomic, write_text_atomic
+    from verify.commands._common import write_json_atomic, write_text_atomic
     from verify.composition import report_to_json, write_certificates
 
     from .figures import plot_formation, plot_prepares_graph
