@@ -21,9 +21,10 @@ from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
-from proofs.certificate import SystemSpec
 from proofs.exceptions import CertificateFormatError, ClaimError, UnknownClaimKindError
 from proofs.polynomial import Polynomial, format_rational, parse_rational
+from proofs.recast import check_recast
+from proofs.system import SystemSpec
 
 __all__ = [
     "Obligation", "ClaimKind", "CLAIM_KINDS", "register_claim_kind", "get_claim_kind",
@@ -137,14 +138,12 @@ def state_distance(system: SystemSpec, weights: tuple[Fraction, ...] | None = No
     return total
 
 
-def _lie(system: SystemSpec, V: Polynomial, field: tuple[Polynomial, ...] | None = None) -> Polynomial:
+def lie_derivative(system: SystemSpec, V: Polynomial, field: tuple[Polynomial, ...] | None = None) -> Polynomial:
     return V.lie_derivative(field if field is not None else system.dynamics, system.states)
 
 
 def system_preconditions(system: SystemSpec) -> list[str]:
     """The equilibrium satisfies the equalities; a declared original system recasts exactly."""
-    from proofs.recast import check_recast
-
     failures = []
     point = dict(zip(system.states, system.equilibrium, strict=True))
     for name, h in equality_constraints(system):
@@ -158,7 +157,7 @@ def system_preconditions(system: SystemSpec) -> list[str]:
     return failures
 
 
-def _poly_field(data: Mapping[str, Any], key: str, system: SystemSpec, states_only: bool = True) -> Polynomial:
+def polynomial_field(data: Mapping[str, Any], key: str, system: SystemSpec, states_only: bool = True) -> Polynomial:
     if key not in data:
         raise CertificateFormatError(f"claim: missing key '{key}'")
     p = Polynomial.from_json(data[key], system.variables, f"claim.{key}")
@@ -176,7 +175,7 @@ def _level(data: Mapping[str, Any], key: str) -> Fraction:
     return value
 
 
-def _region(data: Mapping[str, Any], system: SystemSpec) -> tuple[tuple[str, Polynomial], ...]:
+def region_constraints(data: Mapping[str, Any], system: SystemSpec) -> tuple[tuple[str, Polynomial], ...]:
     out = []
     for i, r in enumerate(data.get("region", [])):
         if not isinstance(r, Mapping) or set(r) != {"name", "polynomial"}:
@@ -186,11 +185,11 @@ def _region(data: Mapping[str, Any], system: SystemSpec) -> tuple[tuple[str, Pol
     return tuple(out)
 
 
-def _encode_region(region: tuple[tuple[str, Polynomial], ...]) -> list[dict[str, Any]]:
+def encode_region(region: tuple[tuple[str, Polynomial], ...]) -> list[dict[str, Any]]:
     return [{"name": n.removeprefix("region_"), "polynomial": p.to_json()} for n, p in region]
 
 
-def _v_positive(system: SystemSpec, V: Polynomial, weights: tuple[Fraction, ...] | None = None,
+def v_positive_obligation(system: SystemSpec, V: Polynomial, weights: tuple[Fraction, ...] | None = None,
                 exponents: tuple[int, ...] | None = None) -> Obligation:
     return Obligation("V_positive", V, state_distance(system, weights, exponents), True, (),
                       equality_constraints(system), "V(x) >= eps*sum_i w_i (x_i-x*_i)^(2 e_i) on the variety")
@@ -239,7 +238,7 @@ def _reduces_to_zero(p: Polynomial, basis) -> bool:
     return remainder == 0
 
 
-def _v_preconditions(system: SystemSpec, V: Polynomial,
+def v_preconditions(system: SystemSpec, V: Polynomial,
                      fields: tuple[tuple[Polynomial, ...], ...] | None = None) -> list[str]:
     failures = system_preconditions(system) + invariance_failures(system, fields)
     point = dict(zip(system.states, system.equilibrium, strict=True))
@@ -299,7 +298,7 @@ class RoaClaim(ClaimKind):
                     or any(not isinstance(e, int) or isinstance(e, bool) or not 1 <= e <= 4 for e in raw)):
                 raise ClaimError(f"claim.distance_exponents: expected {len(system.states)} integers in 1..4")
             exponents = tuple(raw)
-        return LevelClaimData(_poly_field(data, "V", system), _level(data, "level"), power, weights, exponents)
+        return LevelClaimData(polynomial_field(data, "V", system), _level(data, "level"), power, weights, exponents)
 
     def encode(self, data):
         out = {"V": data.V.to_json(), "level": format_rational(data.level), "power": data.power}
@@ -311,16 +310,16 @@ class RoaClaim(ClaimKind):
 
     def obligations(self, system, data):
         m = state_distance(system, data.weights, data.exponents) ** data.power
-        vdot = _lie(system, data.V)
+        vdot = lie_derivative(system, data.V)
         return (
-            _v_positive(system, data.V, data.weights, data.exponents),
+            v_positive_obligation(system, data.V, data.weights, data.exponents),
             Obligation("decrease", m * (data.V - data.level), m, True,
                        (("Vdot_nonneg", vdot),) + box_hypotheses(system), equality_constraints(system),
                        "Vdot(x) >= 0 and x != x* imply V(x) > level, for all parameters in the box"),
         )
 
     def preconditions(self, system, data):
-        return _v_preconditions(system, data.V)
+        return v_preconditions(system, data.V)
 
     def meaning(self, system, data):
         return (f"for all parameters in the box: {{V <= {data.level}}} minus the equilibrium lies in "
@@ -339,7 +338,7 @@ class InvariantClaim(ClaimKind):
     name = "invariant"
 
     def parse(self, data, system):
-        return LevelClaimData(_poly_field(data, "V", system), _level(data, "level"))
+        return LevelClaimData(polynomial_field(data, "V", system), _level(data, "level"))
 
     def encode(self, data):
         return {"V": data.V.to_json(), "level": format_rational(data.level)}
@@ -347,14 +346,14 @@ class InvariantClaim(ClaimKind):
     def obligations(self, system, data):
         one = Polynomial.constant(system.variables, 1)
         return (
-            _v_positive(system, data.V),
-            Obligation("boundary_decrease", -_lie(system, data.V), one, True, box_hypotheses(system),
+            v_positive_obligation(system, data.V),
+            Obligation("boundary_decrease", -lie_derivative(system, data.V), one, True, box_hypotheses(system),
                        equality_constraints(system) + (("on_level_set", data.V - data.level),),
                        "V(x) = level implies dV/dt <= -eps < 0"),
         )
 
     def preconditions(self, system, data):
-        return _v_preconditions(system, data.V)
+        return v_preconditions(system, data.V)
 
     def meaning(self, system, data):
         return f"{{V <= {data.level}}} is compact and positively invariant for all parameters in the box"
@@ -380,7 +379,7 @@ class AttractingClaim(ClaimKind):
     name = "attracting"
 
     def parse(self, data, system):
-        d = AttractingClaimData(_poly_field(data, "V", system), _level(data, "level"), _level(data, "outer_level"))
+        d = AttractingClaimData(polynomial_field(data, "V", system), _level(data, "level"), _level(data, "outer_level"))
         if d.outer_level <= d.level:
             raise ClaimError("claim.outer_level: must exceed level")
         return d
@@ -393,13 +392,13 @@ class AttractingClaim(ClaimKind):
         one = Polynomial.constant(system.variables, 1)
         hyps = (("outside_level", data.V - data.level), ("inside_outer", data.outer_level - data.V))
         return (
-            _v_positive(system, data.V),
-            Obligation("band_decrease", -_lie(system, data.V), one, True, hyps + box_hypotheses(system),
+            v_positive_obligation(system, data.V),
+            Obligation("band_decrease", -lie_derivative(system, data.V), one, True, hyps + box_hypotheses(system),
                        equality_constraints(system), "level <= V <= outer_level implies dV/dt <= -eps"),
         )
 
     def preconditions(self, system, data):
-        return _v_preconditions(system, data.V)
+        return v_preconditions(system, data.V)
 
     def meaning(self, system, data):
         return (f"for all parameters in the box, trajectories starting in {{V <= {data.outer_level}}} enter "
@@ -424,7 +423,8 @@ class InclusionClaim(ClaimKind):
     name = "inclusion"
 
     def parse(self, data, system):
-        return InclusionClaimData(_poly_field(data, "inner", system, False), _poly_field(data, "outer", system, False))
+        return InclusionClaimData(polynomial_field(data, "inner", system, False),
+                                  polynomial_field(data, "outer", system, False))
 
     def encode(self, data):
         return {"inner": data.inner.to_json(), "outer": data.outer.to_json()}
@@ -454,21 +454,21 @@ class LyapunovClaim(ClaimKind):
     name = "lyapunov"
 
     def parse(self, data, system):
-        return LyapunovClaimData(_poly_field(data, "V", system), _region(data, system))
+        return LyapunovClaimData(polynomial_field(data, "V", system), region_constraints(data, system))
 
     def encode(self, data):
-        return {"V": data.V.to_json(), "region": _encode_region(data.region)}
+        return {"V": data.V.to_json(), "region": encode_region(data.region)}
 
     def obligations(self, system, data):
         m = state_distance(system)
         return (
-            _v_positive(system, data.V),
-            Obligation("decrease", -_lie(system, data.V), m, True, data.region + box_hypotheses(system),
+            v_positive_obligation(system, data.V),
+            Obligation("decrease", -lie_derivative(system, data.V), m, True, data.region + box_hypotheses(system),
                        equality_constraints(system), "dV/dt <= -eps*|x-x*|^2 on the region"),
         )
 
     def preconditions(self, system, data):
-        return _v_preconditions(system, data.V)
+        return v_preconditions(system, data.V)
 
     def meaning(self, system, data):
         where = "on the region" if data.region else "globally"
@@ -506,23 +506,24 @@ class CommonLyapunovClaim(ClaimKind):
                 raise CertificateFormatError(f"claim.modes[{j}]: expected {len(system.states)} polynomials")
             modes.append(tuple(Polynomial.from_json(p, system.variables, f"claim.modes[{j}][{i}]")
                                for i, p in enumerate(f)))
-        return CommonLyapunovClaimData(_poly_field(data, "V", system), tuple(modes), _region(data, system))
+        return CommonLyapunovClaimData(polynomial_field(data, "V", system), tuple(modes),
+                                       region_constraints(data, system))
 
     def encode(self, data):
         return {"V": data.V.to_json(), "modes": [[p.to_json() for p in f] for f in data.modes],
-                "region": _encode_region(data.region)}
+                "region": encode_region(data.region)}
 
     def obligations(self, system, data):
         m = state_distance(system)
-        out = [_v_positive(system, data.V)]
+        out = [v_positive_obligation(system, data.V)]
         for j, f in enumerate(data.modes):
-            out.append(Obligation(f"decrease_mode_{j}", -_lie(system, data.V, f), m, True,
+            out.append(Obligation(f"decrease_mode_{j}", -lie_derivative(system, data.V, f), m, True,
                                   data.region + box_hypotheses(system), equality_constraints(system),
                                   f"grad V . f_{j} <= -eps*|x-x*|^2 on the region"))
         return tuple(out)
 
     def preconditions(self, system, data):
-        failures = [f for f in _v_preconditions(system, data.V, data.modes) if "recast" not in f]
+        failures = [f for f in v_preconditions(system, data.V, data.modes) if "recast" not in f]
         return failures
 
     def meaning(self, system, data):

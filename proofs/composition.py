@@ -31,9 +31,10 @@ from typing import Any
 
 import mpmath
 
-from proofs.certificate import MAX_FILE_BYTES, Certificate, certificate_from_json, loads_json, require_keys
+from proofs.certificate import Certificate, certificate_from_json
 from proofs.checker import check_certificate
 from proofs.exceptions import CertificateFormatError
+from proofs.jsonio import MAX_FILE_BYTES, loads_json, require_keys
 from proofs.polynomial import format_rational
 
 __all__ = ["COMPOSITION_FORMAT", "Step", "CompositionCheck", "read_composition", "check_composition_file",

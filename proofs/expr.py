@@ -18,6 +18,8 @@ import sympy as sp
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, VisitError
 
+from proofs.polynomial import Polynomial
+
 __all__ = ["ExpressionError", "parse_expression", "parse_guard", "FUNCTIONS", "free_names"]
 
 
@@ -291,14 +293,10 @@ class _ToPolynomial(Transformer):
         return x
 
     def number(self, tok: Token):
-        from proofs.polynomial import Polynomial
-
         q = _to_rational(str(tok))
         return Polynomial.constant(self._variables, Fraction(int(q.p), int(q.q)))
 
     def name(self, tok: Token):
-        from proofs.polynomial import Polynomial
-
         key = str(tok)
         if key in self._angles:
             return _Angle(key)
@@ -307,8 +305,6 @@ class _ToPolynomial(Transformer):
         return Polynomial.variable(self._variables, key)
 
     def call(self, tok: Token, *args):
-        from proofs.polynomial import Polynomial
-
         key = str(tok)
         if key not in ("sin", "cos") or len(args) != 1 or not isinstance(args[0], _Angle):
             raise _NotPolynomial

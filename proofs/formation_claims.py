@@ -40,15 +40,16 @@ from proofs.claims import (
     AttractingClaimData,
     ClaimKind,
     Obligation,
-    _encode_region,
-    _lie,
-    _poly_field,
-    _region,
-    _v_positive,
-    _v_preconditions,
     box_hypotheses,
+    encode_region,
     equality_constraints,
+    lie_derivative,
+    polynomial_field,
+    region_constraints,
     register_claim_kind,
+    system_preconditions,
+    v_positive_obligation,
+    v_preconditions,
 )
 from proofs.controllers import (
     QUANTITIES,
@@ -94,7 +95,7 @@ class AttractingVerticesClaim(ClaimKind):
     name = "attracting_vertices"
 
     def parse(self, data, system):
-        V = _poly_field(data, "V", system)
+        V = polynomial_field(data, "V", system)
         level = parse_rational(data.get("level"), "claim.level")
         outer = parse_rational(data.get("outer_level"), "claim.outer_level")
         if level <= 0 or outer <= level:
@@ -109,10 +110,10 @@ class AttractingVerticesClaim(ClaimKind):
 
     def obligations(self, system, data):
         one = Polynomial.constant(system.variables, 1)
-        vdot = _lie(system, data.V)
+        vdot = lie_derivative(system, data.V)
         hyps = (("outside_level", data.V - data.level), ("inside_outer", data.outer_level - data.V))
         eqs = equality_constraints(system)
-        out = [_v_positive(system, data.V)]
+        out = [v_positive_obligation(system, data.V)]
         for k, vertex in enumerate(vertices(system.parameter_box)):
             target = -_at_vertex(vdot, system.parameters, vertex)
             where = ", ".join(f"{p}={format_rational(x)}" for p, x in zip(system.parameters, vertex, strict=True))
@@ -121,7 +122,8 @@ class AttractingVerticesClaim(ClaimKind):
         return tuple(out)
 
     def preconditions(self, system, data):
-        return _v_preconditions(system, data.V) + _not_multilinear(_lie(system, data.V), system.parameters, "dV/dt")
+        return v_preconditions(system, data.V) + _not_multilinear(lie_derivative(system, data.V), system.parameters,
+                                                                  "dV/dt")
 
     def meaning(self, system, data):
         return (f"for all (time-varying) parameters in the box, trajectories starting in {{V <= "
@@ -144,12 +146,12 @@ class BoundClaim(ClaimKind):
     name = "bound"
 
     def parse(self, data, system):
-        p = _poly_field(data, "p", system, states_only=False)
+        p = polynomial_field(data, "p", system, states_only=False)
         upper = parse_rational(data.get("upper"), "claim.upper")
-        return BoundClaimData(p, upper, _region(data, system))
+        return BoundClaimData(p, upper, region_constraints(data, system))
 
     def encode(self, data):
-        return {"p": data.p.to_json(), "upper": format_rational(data.upper), "region": _encode_region(data.region)}
+        return {"p": data.p.to_json(), "upper": format_rational(data.upper), "region": encode_region(data.region)}
 
     def obligations(self, system, data):
         one = Polynomial.constant(system.variables, 1)
@@ -470,8 +472,8 @@ class AngleBandClaim(ClaimKind):
         failures, _ = _controller_failures(system, data.controller)
         if failures:
             return failures
-        vdot = _lie(system, V)
-        failures = _v_preconditions(system, V) + _not_multilinear(vdot, system.parameters, "dV/dt")
+        vdot = lie_derivative(system, V)
+        failures = v_preconditions(system, V) + _not_multilinear(vdot, system.parameters, "dV/dt")
         if failures:
             return failures
         lo2, hi2 = _t2(data.level), _t2(data.outer_level)
@@ -507,7 +509,7 @@ class AngleBoundClaim(ClaimKind):
     optional_keys = ("controller", "quantity")
 
     def parse(self, data, system):
-        p = _poly_field(data, "p", system, states_only=False)
+        p = polynomial_field(data, "p", system, states_only=False)
         upper = parse_rational(data.get("upper"), "claim.upper")
         level = parse_rational(data.get("level"), "claim.level")
         if not 0 < level < 2:
@@ -636,8 +638,6 @@ class AngleIntervalClaim(ClaimKind):
         a = system.angles[0]
         if set(system.states) != {a.sin_name, a.cos_name}:
             return ["the states must be the recast angle's sine and cosine"]
-        from proofs.claims import system_preconditions
-
         failures = system_preconditions(system)
         rate = angle_rate(system)
         failures += _not_multilinear(rate, system.parameters, "de/dt")

@@ -25,6 +25,7 @@ import sympy as sp
 
 from proofs.claims import ClaimKind, register_claim_kind
 from proofs.exceptions import CertificateFormatError, ClaimError
+from proofs.expr import ExpressionError, parse_expression
 from proofs.polynomial import format_rational, parse_rational
 
 __all__ = ["interval_eval", "Constraint", "SplitNode", "IntervalInclusionData", "IntervalInclusionClaim",
@@ -162,7 +163,7 @@ def point_violation(constraints: Sequence[Constraint], point: Mapping[str, Fract
 
 
 # ---------------------------------------------------------------------------------------------- JSON
-def _tree_from_json(data: Any, depth: int = 0) -> SplitNode:
+def split_tree_from_json(data: Any, depth: int = 0) -> SplitNode:
     if depth > 64:
         raise CertificateFormatError("claim.tree: deeper than 64")
     if data == "leaf":
@@ -172,19 +173,17 @@ def _tree_from_json(data: Any, depth: int = 0) -> SplitNode:
     var, at, low, high = data
     if not isinstance(var, str):
         raise CertificateFormatError("claim.tree: split variable must be a name")
-    return SplitNode(var, parse_rational(at, "claim.tree.at"), _tree_from_json(low, depth + 1),
-                     _tree_from_json(high, depth + 1))
+    return SplitNode(var, parse_rational(at, "claim.tree.at"), split_tree_from_json(low, depth + 1),
+                     split_tree_from_json(high, depth + 1))
 
 
-def _tree_to_json(node: SplitNode) -> Any:
+def split_tree_to_json(node: SplitNode) -> Any:
     if node.var is None:
         return "leaf"
-    return [node.var, format_rational(node.at), _tree_to_json(node.low), _tree_to_json(node.high)]
+    return [node.var, format_rational(node.at), split_tree_to_json(node.low), split_tree_to_json(node.high)]
 
 
 def parse_constraint_expr(text: str, variables: Sequence[str]) -> sp.Basic:
-    from proofs.expr import ExpressionError, parse_expression
-
     try:
         return parse_expression(text, {v: sp.Symbol(v, real=True) for v in variables})
     except ExpressionError as exc:
@@ -230,7 +229,7 @@ class IntervalInclusionClaim(ClaimKind):
         if not constraints:
             raise ClaimError("claim.constraints: at least one constraint")
         return IntervalInclusionData(variables, tuple(box), tuple(constraints),
-                                     _tree_from_json(data.get("tree", "leaf")))
+                                     split_tree_from_json(data.get("tree", "leaf")))
 
     def encode(self, data):
         return {
@@ -240,7 +239,7 @@ class IntervalInclusionClaim(ClaimKind):
                              "lower": None if c.lower is None else format_rational(c.lower),
                              "upper": None if c.upper is None else format_rational(c.upper)}
                             for c in data.constraints],
-            "tree": _tree_to_json(data.tree),
+            "tree": split_tree_to_json(data.tree),
         }
 
     def obligations(self, system, data):

@@ -65,7 +65,7 @@ import mpmath
 
 from proofs.claims import ClaimKind, register_claim_kind
 from proofs.exceptions import CertificateFormatError, ClaimError
-from proofs.interval import PRECISION_BITS, SplitNode, _tree_from_json, _tree_to_json
+from proofs.interval import PRECISION_BITS, SplitNode, split_tree_from_json, split_tree_to_json
 from proofs.polynomial import format_rational, parse_rational
 
 __all__ = ["NavReachData", "NavReachClaim", "NavEscapeWitness", "check_nav_escape", "nav_obligation_boxes",
@@ -246,7 +246,7 @@ class NavReachClaim(ClaimKind):
         trees_raw = data.get("trees", {})
         if not isinstance(trees_raw, Mapping):
             raise CertificateFormatError("claim.trees: expected an object of split trees")
-        trees = tuple((str(n), _tree_from_json(t)) for n, t in trees_raw.items())
+        trees = tuple((str(n), split_tree_from_json(t)) for n, t in trees_raw.items())
         out = NavReachData(vals["speed"], _opt_rational(data, "v_max"), vals["k"], _opt_rational(data, "w_max"),
                            vals["d"], vals["leader_speed"], vals["radius"], vals["spread"], lists["breaks"],
                            lists["bearing_rates"], lists["growths"], vals["distance_rate"], vals["r_max"],
@@ -266,7 +266,7 @@ class NavReachClaim(ClaimKind):
         out.update({k: [format_rational(x) for x in getattr(data, k)] for k in self._LISTS})
         out["v_max"] = None if data.v_max is None else format_rational(data.v_max)
         out["w_max"] = None if data.w_max is None else format_rational(data.w_max)
-        out["trees"] = {n: _tree_to_json(t) for n, t in data.trees}
+        out["trees"] = {n: split_tree_to_json(t) for n, t in data.trees}
         return out
 
     def obligations(self, system, data):

@@ -13,9 +13,10 @@ from collections.abc import Mapping, Sequence
 
 import sympy as sp
 
-from proofs.certificate import AngleRecast, SystemSpec
 from proofs.exceptions import PolynomialError
+from proofs.expr import ExpressionError, parse_expression, parse_polynomial
 from proofs.polynomial import Polynomial
+from proofs.system import AngleRecast, SystemSpec
 
 __all__ = ["trig_to_polynomial", "recast_dynamics", "check_recast", "DIRECT"]
 
@@ -66,8 +67,6 @@ def recast_dynamics(original_states: Sequence[str], original_dynamics: Sequence[
 
 def check_recast(system: SystemSpec) -> list[str]:
     """Failures (empty if the claim's polynomial dynamics are exactly the recast of ``system.original``)."""
-    from proofs.expr import ExpressionError, parse_expression
-
     original = system.original
     if original is None:
         return []
@@ -86,8 +85,6 @@ def check_recast(system: SystemSpec) -> list[str]:
 
 def _direct_recast(system: SystemSpec):
     """The recast by :func:`proofs.expr.parse_polynomial` (no sympy), or None when some equation needs sympy."""
-    from proofs.expr import parse_polynomial
-
     original = system.original
     by_angle = {a.angle: a for a in system.angles}
     states: list[str] = []

@@ -7,7 +7,7 @@ import pytest
 
 from proofs.certificate import Claim, SystemSpec, certificate_from_json, certificate_to_json
 from proofs.checker import check_certificate
-from proofs.claims import CLAIM_KINDS, ClaimKind, Obligation, _poly_field, register_claim_kind
+from proofs.claims import CLAIM_KINDS, ClaimKind, Obligation, polynomial_field, register_claim_kind
 from proofs.polynomial import Polynomial, format_rational, parse_rational
 from proofs.verdict import Verdict
 from verify.sos import certify_claim
@@ -30,7 +30,7 @@ if "test_disc_upper_bound" not in CLAIM_KINDS:
         name = "test_disc_upper_bound"
 
         def parse(self, data, system):
-            return UpperBoundData(_poly_field(data, "p", system), parse_rational(data["bound"], "claim.bound"))
+            return UpperBoundData(polynomial_field(data, "p", system), parse_rational(data["bound"], "claim.bound"))
 
         def encode(self, data):
             return {"p": data.p.to_json(), "bound": format_rational(data.bound)}
