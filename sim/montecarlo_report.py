@@ -21,7 +21,7 @@ import numpy as np
 
 from hybrid.formation import Formation
 
-from .batch import versions
+from hybrid.provenance import versions
 from .montecarlo import ChunkPayload, ChunkRuns, MonteCarloOptions, state_names
 
 __all__ = ["ControllerReport", "MonteCarloResult", "score_controller", "montecarlo_result"]

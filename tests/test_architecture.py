@@ -51,10 +51,6 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
     "floor": {
         ('sim.certified_regions', 'verify.formation.domains'),
         ('sim.montecarlo', 'verify.campaign'),
-        ('verify.sweep', 'sim.certified_regions'),
-        ('verify.sweep', 'sim.montecarlo'),
-        ('verify.sweep', 'verify.campaign'),
-        ('verify.sweep', 'verify.campaign.engine'),
     },
     # made public or moved behind a shared kit (issue 12 steps 2-4)
     "private": {
@@ -63,6 +59,7 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('sim.montecarlo', 'sim.batch._Plan'),
         ('verify.bounds', 'verify.formation.domains._certify_band'),
         ('verify.bounds', 'verify.formation.domains._short'),
+        ('verify.crosscheck.sweep.design', 'hybrid.config._clean_loc'),
         ('verify.formation.domains', 'hybrid.formation._toposort'),
         ('verify.formation.navigation', 'verify.formation.domains._short'),
         ('verify.formation.sampled', 'hybrid.formation._toposort'),
@@ -79,7 +76,6 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('verify.formation.switched', 'verify.sos.program._gram_block'),
         ('verify.formation.switched', 'verify.sos.program._poly_column'),
         ('verify.roa', 'verify.sos.certify._chain'),
-        ('verify.sweep', 'hybrid.config._clean_loc'),
     },
     # to the kinds registries (issue 12 step 2)
     "dispatch": {
@@ -116,7 +112,6 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('sim.batch', ''),
         ('sim.montecarlo', ''),
         ('verify.formation.switched', ''),
-        ('verify.sweep', ''),
     },
 }
 #: the domains <-> ssc/sdoc/navigation cycle is broken by the shared kit (issue 12 step 2)

@@ -15,11 +15,10 @@ from pathlib import Path
 import pytest
 import yaml
 
-from verify import sweep as sweep_module
 from verify.campaign import InProcessExecutor
 from verify.cli import main
 from verify.composition import CertificateRow
-from verify.sweep import (
+from verify.crosscheck.sweep import (
     SweepPayload,
     evaluate_point,
     load_sweep,
@@ -27,6 +26,7 @@ from verify.sweep import (
     run_sweep,
     write_table,
 )
+from verify.crosscheck.sweep import run as sweep_module
 
 ROOT = Path(__file__).resolve().parents[1]
 SBC = ROOT / "examples" / "sbc_experiment.yaml"

@@ -1,7 +1,7 @@
 """``verify sweep CONFIG SWEEP.yaml [--out DIR] [--workers N | --scheduler ADDR] [--seed S] [--montecarlo N]``.
 
 Runs the composition check (and optionally the Monte Carlo cross-check) at every point of a grid or
-random design over config parameters (see :mod:`verify.sweep` for the sweep file), one point per
+random design over config parameters (see :mod:`verify.crosscheck.sweep` for the sweep file), one point per
 campaign chunk, and writes ``DIR/table.csv`` (``table.parquet`` too when pyarrow is installed),
 ``DIR/sweep.json`` (design, seeds, options, versions, every point's certificates) and a robustness map.
 Finished points are kept in ``DIR/store``; rerunning the same command resumes and never recomputes them.
@@ -70,7 +70,7 @@ def _check_flags(args) -> None:
 
 
 def run(args) -> int:
-    from verify.sweep import (
+    from verify.crosscheck.sweep import (
         describe_point,
         load_sweep,
         make_payload,
@@ -79,7 +79,7 @@ def run(args) -> int:
         sweep_to_json,
         write_table,
     )
-    from verify.sweep_plot import plot_robustness_map
+    from verify.crosscheck.sweep.plot import plot_robustness_map
 
     start = time.perf_counter()
     _check_flags(args)

@@ -19,7 +19,8 @@ import numpy as np
 
 from hybrid.errors import InputError
 from verify.files import atomic_write_bytes
-from verify.sweep import required_ids
+
+from .output import required_ids
 
 _MARK = {"CERTIFIED": "\u2713", "REFUTED": "\u2717", "INCONCLUSIVE": "?"}
 
@@ -64,7 +65,7 @@ def _panels(result, axes):
 
 
 def plot_robustness_map(result, path: str | Path) -> Path:
-    """Draw the map of a :class:`verify.sweep.SweepResult` into ``path`` (PNG or SVG by its suffix).
+    """Draw the map of a :class:`verify.crosscheck.sweep.SweepResult` into ``path`` (PNG or SVG by its suffix).
 
     Returns
     -------
