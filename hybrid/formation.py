@@ -3,7 +3,7 @@
 Built by :func:`hybrid.config.load_config` from a validated YAML file; every other part of
 formcert (derivations, certificates, simulator) consumes these objects and never the raw YAML.
 
-Conventions (stated once, tested in ``tests/test_derivation.py``):
+Conventions (stated once, tested in ``tests/hybrid/test_derivation.py``):
 
 * A unicycle ``R_j`` has pose ``(x_j, y_j, theta_j)``; its *controlled point* (where its
   omnidirectional camera sits) is ``P_j = (x_j + d cos theta_j, y_j + d sin theta_j)``, ``d > 0``.

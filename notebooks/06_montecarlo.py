@@ -62,7 +62,7 @@ N_RUNS, SEED, DURATION = 100, 2026, 15.0
 #
 # SB12's and SB13's certificates depend only on the reference's envelope (the assumptions) and on
 # their own parameters (both are led by R1), so a copy of the example with just those two (mode q1)
-# certifies the same domains and goals in seconds (`tests/test_montecarlo_certified.py` checks them
+# certifies the same domains and goals in seconds (`tests/verify/crosscheck/test_montecarlo_certified.py` checks them
 # against the full `check-composition` report). Whatever the library does about input limits
 # (certificates for the unsaturated loop, or domains that keep the inputs inside `v_max`/`w_max`)
 # is what is tested here.

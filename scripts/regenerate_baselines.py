@@ -29,7 +29,7 @@ TOLERANCE = 0.05
 COMMENT = ("Certificate-regression baseline: the 'certificates' list of `verify check-composition "
            "examples/{name}.yaml --no-switched --json F`. Regenerate with "
            "`.venv/bin/python scripts/regenerate_baselines.py {name}` (all examples: no argument) and review "
-           "the diff. tests/test_certificate_regression.py fails naming every certificate CERTIFIED here that "
+           "the diff. tests/verify/test_certificate_regression.py fails naming every certificate CERTIFIED here that "
            "is not now, or whose margin shrank by more than 'tolerance' (relative).")
 
 

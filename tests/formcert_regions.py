@@ -2,7 +2,7 @@
 
 The transition, separation and run-claim tests decide set inclusions *between* regions; building the
 regions by hand keeps them fast (certifying the controllers takes a minute). The end-to-end tests
-(`tests/test_run_claim.py`) run the real certification and check that it agrees with these numbers.
+(`tests/verify/test_run_claim.py`) run the real certification and check that it agrees with these numbers.
 """
 
 from __future__ import annotations

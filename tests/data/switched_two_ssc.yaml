@@ -1,4 +1,4 @@
-# Variant of examples/three_robots.yaml for tests/test_switched.py (issue 4, section 4): R3 switches between
+# Variant of examples/three_robots.yaml for tests/verify/formation/test_switched.py (issue 4, section 4): R3 switches between
 # two separation-separation controllers with the same leaders, separations and side but different gains
 # (k1 = 1 far from its place, k1 = 2 close to it). Both modes share the desired equilibrium exactly, so a
 # common Lyapunov function can exist; verify.formation.switched.common_lyapunov_search certifies one on a

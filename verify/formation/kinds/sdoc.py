@@ -7,7 +7,7 @@ proof is the internal dynamics. With :math:`\\eta = \\gamma_{0j} = \\theta_0 - \
 boundary tangent) and :math:`\\beta = \\gamma_{0j} - \\gamma_{ij} = \\theta_0 - \\theta_i - \\psi_{ij}` (the
 law's determinant is :math:`\\cos\\beta`, singular at odd multiples of :math:`\\pi/2`), differentiating
 along (1) with the law (10)-(11) gives (checked against ``sim/controllers.py::sdoc_law`` by finite differences
-in ``tests/test_navigation_sdoc.py``)
+in ``tests/verify/formation/test_navigation_sdoc.py``)
 
 .. math::
 
