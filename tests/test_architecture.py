@@ -72,9 +72,9 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('verify.formation.ssc', 'verify.formation.domains._certify_input_limits'),
         ('verify.formation.ssc', 'verify.formation.domains._limits'),
         ('verify.formation.ssc', 'verify.formation.domains._short'),
-        ('verify.formation.switched', 'verify.sos.program._Rows'),
-        ('verify.formation.switched', 'verify.sos.program._gram_block'),
-        ('verify.formation.switched', 'verify.sos.program._poly_column'),
+        ('verify.formation.switched.polynomial_search', 'verify.sos.program._Rows'),
+        ('verify.formation.switched.polynomial_search', 'verify.sos.program._gram_block'),
+        ('verify.formation.switched.polynomial_search', 'verify.sos.program._poly_column'),
         ('verify.roa', 'verify.sos.certify._chain'),
     },
     # to the kinds registries (issue 12 step 2)
@@ -101,7 +101,11 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('verify.formation.geometry', ''),
         ('verify.formation.prepares', ''),
         ('verify.formation.sampled', ''),
-        ('verify.formation.switched', ''),
+        ('verify.formation.switched.candidate18', ''),
+        ('verify.formation.switched.enclosures', ''),
+        ('verify.formation.switched.geometry', ''),
+        ('verify.formation.switched.problem', ''),
+        ('verify.formation.switched.recast', ''),
         ('verify.report.render', ''),
         ('verify.run_claim', ''),
         ('verify.supervisor_synthesis', ''),
@@ -111,7 +115,6 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
     "size": {
         ('sim.batch', ''),
         ('sim.montecarlo', ''),
-        ('verify.formation.switched', ''),
     },
 }
 #: the domains <-> ssc/sdoc/navigation cycle is broken by the shared kit (issue 12 step 2)
