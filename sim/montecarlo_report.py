@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hybrid.formation import Formation
-
 from hybrid.provenance import versions
+
 from .montecarlo import ChunkPayload, ChunkRuns, MonteCarloOptions, state_names
 
 __all__ = ["ControllerReport", "MonteCarloResult", "score_controller", "montecarlo_result"]

@@ -49,14 +49,11 @@ FLOORS = {
 KNOWN: dict[str, set[tuple[str, str]]] = {
     # sim/montecarlo + certified_regions move up to verify/crosscheck (issue 12 step 1)
     "floor": {
-        ('sim.certified_regions', 'verify.formation.domains'),
-        ('sim.montecarlo', 'verify.campaign'),
     },
     # made public or moved behind a shared kit (issue 12 steps 2-4)
     "private": {
         ('hybrid.derivation', 'hybrid.kinematics._edge'),
         ('sim.batch', 'hybrid.formation._toposort'),
-        ('sim.montecarlo', 'sim.batch._Plan'),
         ('verify.bounds', 'verify.formation.domains._certify_band'),
         ('verify.bounds', 'verify.formation.domains._short'),
         ('verify.crosscheck.sweep.design', 'hybrid.config._clean_loc'),
@@ -85,7 +82,7 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('hybrid.formation', ''),
         ('hybrid.numeric', ''),
         ('sim.batch', ''),
-        ('sim.certified_regions', ''),
+        ('sim.certificate_regions', ''),
         ('sim.kernel_loop', ''),
         ('sim.metrics', ''),
         ('sim.montecarlo', ''),
@@ -97,6 +94,7 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('verify.commands.montecarlo', ''),
         ('verify.commands.montecarlo_run', ''),
         ('verify.composition', ''),
+        ('verify.crosscheck.certified_regions', ''),
         ('verify.formation.domains', ''),
         ('verify.formation.geometry', ''),
         ('verify.formation.prepares', ''),
@@ -114,7 +112,6 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
     # split by subject (issue 12 step 3)
     "size": {
         ('sim.batch', ''),
-        ('sim.montecarlo', ''),
     },
 }
 #: the domains <-> ssc/sdoc/navigation cycle is broken by the shared kit (issue 12 step 2)
