@@ -48,8 +48,7 @@ FLOORS = {
 #: violations still being removed, each with why it is still there (the list only shrinks)
 KNOWN: dict[str, set[tuple[str, str]]] = {
     # sim/montecarlo + certified_regions move up to verify/crosscheck (issue 12 step 1)
-    "floor": {
-    },
+    "floor": set(),
     # made public or moved behind a shared kit (issue 12 steps 2-4)
     "private": {
         ('hybrid.derivation', 'hybrid.kinematics._edge'),
