@@ -14,7 +14,7 @@ from verify.commands.model import describe_controller
 from verify.formation.domains import certify_controllers
 from verify.formation.kinds import CERTIFIERS, KindCertifier, UnknownKindError, certifier_of
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[3]
 EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
 
 
