@@ -16,8 +16,9 @@ wrote) by file name and SHA-256 of the file's bytes, with the sets the step star
    claims are stated on its domain and name the robot's limits, its envelope claims on its goal.
 
 What the glue does *not* re-derive: the geometry inside a ``prepares`` constraint (the expression of a
-separation in the goal variables) is the writer's, checked only by the interval proof of that claim; for an
-SSC goal (not controller-bound yet) only the widths of its separation boxes are checked, not their centres.
+separation in the goal variables) is the writer's, checked only by the interval proof of that claim; and the
+bearing arcs an SSC claim declares (how they follow from the leaders' goals). An SSC goal's separation boxes
+are checked against its controller's ``l^d +- E_l`` like an SBC goal's ``l_C``, ``psi_C``.
 """
 
 from __future__ import annotations
@@ -175,8 +176,7 @@ def _controller_set(step: Step, cert: Certificate) -> tuple[_Set | None, str]:
 
 
 def _same_controller(a, b) -> bool:
-    keys = ("name", "robot", "leader", "k1", "k2", "d", "l_d", "psi_d", "leader_v", "leader_w", "leader_law")
-    return all(getattr(a, k) == getattr(b, k) for k in keys)
+    return a.identity() == b.identity()
 
 
 def _prepares_failures(step: Step, cert: Certificate, goals: Mapping[str, _Set], domains: Mapping[str, _Set]):
@@ -206,15 +206,13 @@ def _prepares_failures(step: Step, cert: Certificate, goals: Mapping[str, _Set],
         h = min(-lo, hi)
         if "e" not in vars_ or h < 0 or not _cos_at_most(h, 1 - g.rho):
             failures.append(f"the box of e_{ctrl} does not contain goal({ctrl})'s angle 1 - cos e <= {g.rho}")
-        if g.spec is None:  # SSC: no controller spec yet; the widths are checked, the centres l^d are not
+        if g.spec is None:  # a goal claim without a controller: only the widths of its separations are checked
             for prefix in ("l1", "l2"):
                 got = vars_.get(prefix)
                 if got is None or got[1] - got[0] < 2 * g.e_l:
                     failures.append(f"the box of {prefix}_{ctrl} is narrower than goal({ctrl})'s |e_l| <= {g.e_l}")
             continue
-        s = g.spec
-        want = {"l": (s.l_d - s.e_l, s.l_d + s.e_l), "psi": (s.psi_d - s.e_psi, s.psi_d + s.e_psi)}
-        for prefix, (a, b) in want.items():
+        for prefix, (a, b) in g.spec.goal_boxes().items():
             got = vars_.get(prefix)
             if got is None or not (got[0] <= a and b <= got[1]):
                 failures.append(f"the box of {prefix}_{ctrl} does not contain goal({ctrl}): "
@@ -223,8 +221,7 @@ def _prepares_failures(step: Step, cert: Certificate, goals: Mapping[str, _Set],
     if d is None:
         return failures + [f"no domain step for the target {target}"]
     cons = {c.name: c for c in data.constraints}
-    needed = ["separation", "bearing", "orientation"] if d.spec is not None else ["separation_0", "separation_1",
-                                                                               "orientation"]
+    needed = d.spec.domain_constraints if d.spec is not None else ("separation_0", "separation_1", "orientation")
     for name in needed:
         c = cons.get(name)
         if c is None:
@@ -269,7 +266,7 @@ def glue_failures(steps: tuple[Step, ...], certs: Mapping[str, Certificate]) -> 
         if g.e_l > d.e_l or g.cert.claim.data.outer_level < d.rho:
             out.append((gid, f"goal({ctrl}) does not start from domain({ctrl}) (outputs or angle)"))
         if (g.spec is None) != (d.spec is None) or (g.spec is not None and (
-                not _same_controller(g.spec, d.spec) or g.spec.e_psi > d.spec.e_psi)):
+                not _same_controller(g.spec, d.spec) or not g.spec.outputs_within(d.spec))):
             out.append((gid, f"the goal and domain certificates of {ctrl} name different controllers"))
     for step in steps:
         cert = certs[step.id]

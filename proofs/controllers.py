@@ -14,7 +14,9 @@ below and the controller's numbers, and requires
 
 A certificate whose gains, ``d``, ``l^d``, ``psi^d`` or box were edited is rejected: the derived dynamics no
 longer match. SBC is covered (also a follower whose leader runs an SBC in its goal: ``leader`` is then the
-leader's own spec, whose law gives the leader's inputs). SSC claims carry no spec yet (``proofs/FORMAT.md``).
+leader's own spec, whose law gives the leader's inputs), and SSC (:class:`SscSpec`: gains, ``d``, ``side``, leader
+inputs, declared bearing arcs; the claim's dynamics are a positive time rescaling of the closed loop, whose
+positivity on the box -- the side -- the checker proves at the box's vertices). SDoC claims carry no spec yet.
 
 The SBC law (paper eqs. (2)-(3), as derived by input-output linearisation of :math:`(l, \\psi)`), with
 :math:`\\gamma = \\psi + \\theta_i - \\theta_j = \\psi + e`, :math:`s = k_1(l^d - l)`, :math:`b = k_2(\\psi^d - \\psi)`:
@@ -30,6 +32,7 @@ and :math:`\\dot e = \\omega_i - \\omega_j`. Parameters (the ring variables afte
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
@@ -40,9 +43,9 @@ import mpmath
 from proofs.exceptions import CertificateFormatError
 from proofs.polynomial import Polynomial, format_rational, parse_rational
 
-__all__ = ["SbcSpec", "LeaderSpec", "controller_from_json", "controller_to_json", "derive_sbc", "check_controller",
-           "normal_form", "reduce_circle", "DerivedSystem",
-           "SBC_PARAMETERS", "SBC_JOINT_PARAMETERS", "QUANTITIES", "describe"]
+__all__ = ["SbcSpec", "LeaderSpec", "SscSpec", "controller_from_json", "controller_to_json", "derive_sbc",
+           "derive_ssc", "check_controller", "normal_form", "reduce_circle", "DerivedSystem", "SBC_PARAMETERS",
+           "SBC_JOINT_PARAMETERS", "SSC_PARAMETERS", "SIDES", "QUANTITIES", "describe"]
 
 STATES = ("s_e", "c_e")
 SBC_PARAMETERS = ("v_l", "w_l", "e_l", "b", "c_psi", "s_psi")
@@ -81,6 +84,41 @@ class SbcSpec:
     def kind(self) -> str:
         return "SBC"
 
+    @property
+    def circle_pairs(self) -> tuple[tuple[str, str], ...]:
+        """(sin, cos) parameter pairs that live on the unit circle."""
+        pairs = (("s_psi", "c_psi"),)
+        if self.leader_law is not None:
+            pairs += (("s_psiL", "c_psiL"), ("s_eL", "c_eL"))
+        return pairs
+
+    def derive(self) -> DerivedSystem:
+        return derive_sbc(self)
+
+    def to_json(self) -> dict[str, Any]:
+        return _sbc_to_json(self)
+
+    def describe(self) -> str:
+        return _describe_sbc(self)
+
+    # -- what the composition glue (``proofs/composition.py``) asks of a controller
+    def identity(self) -> tuple:
+        """What a goal and a domain certificate of one controller must agree on."""
+        return (self.kind, self.name, self.robot, self.leader, self.k1, self.k2, self.d, self.l_d, self.psi_d,
+                self.leader_v, self.leader_w, self.leader_law)
+
+    def goal_boxes(self) -> dict[str, tuple[Fraction, Fraction]]:
+        """The goal's output boxes, by the prefix of a prepares claim's goal variable (``l_C``, ``psi_C``)."""
+        return {"l": (self.l_d - self.e_l, self.l_d + self.e_l), "psi": (self.psi_d - self.e_psi,
+                                                                        self.psi_d + self.e_psi)}
+
+    def outputs_within(self, domain: SbcSpec) -> bool:
+        """The outputs this (goal) claim allows lie in those of ``domain`` (beyond the separations)."""
+        return self.e_psi <= domain.e_psi
+
+    #: constraints of domain(this) a prepares claim into it must state
+    domain_constraints = ("separation", "bearing", "orientation")
+
 
 @dataclass(frozen=True)
 class LeaderSpec:
@@ -88,6 +126,83 @@ class LeaderSpec:
 
     spec: SbcSpec
     e_bound: Fraction
+
+
+#: the SSC internal dynamics' parameters (after the states ``s_e, c_e``; ``e = theta_i - theta_k``)
+SSC_PARAMETERS = ("v_i", "v_j", "w_i", "e_li", "e_lj", "c_pi", "s_pi", "c_pj", "s_pj", "c_dt", "s_dt")
+SIDES = {"left": -1, "right": 1}  # the sign of d sin(gamma_ik - gamma_jk) is minus the triangle's orientation
+
+
+@dataclass(frozen=True)
+class SscSpec:
+    """Separation-separation controller ``name`` of ``robot`` keeping ``l_d`` from ``leaders`` on ``side``.
+
+    The law (input-output linearisation of :math:`(l_{ik}, l_{jk})`, :math:`s_{ik} = k_1(l^d_{ik} - l_{ik})`)
+    does not involve :math:`l^d` itself; the claim's box must contain the declared arcs of the bearings
+    ``psi_ik``, ``psi_jk`` and of the leaders' relative heading ``dtheta`` (how those arcs follow from the
+    leaders' goals and ``l_d`` is the search's geometry, not re-derived here). ``side`` fixes the sign of the
+    determinant :math:`d\\sin(\\gamma_{ik} - \\gamma_{jk})` (``left``: negative, the follower's point left of
+    the directed line from ``leaders[0]`` to ``leaders[1]``); the claim's dynamics must be the internal
+    dynamics times that determinant times ``SIDES[side]`` (a positive time rescaling, which the checker proves
+    positive on the box), up to a positive constant.
+    """
+
+    name: str
+    robot: str
+    leaders: tuple[str, str]
+    k1: Fraction
+    d: Fraction
+    l_d: tuple[Fraction, Fraction]
+    side: str
+    e_l: Fraction
+    leader_v: tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction]]
+    leader_w: tuple[Fraction, Fraction]
+    arcs: tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction], tuple[Fraction, Fraction]]
+    v_max: Fraction | None = None
+    w_max: Fraction | None = None
+
+    @property
+    def kind(self) -> str:
+        return "SSC"
+
+    @property
+    def circle_pairs(self) -> tuple[tuple[str, str], ...]:
+        return (("s_pi", "c_pi"), ("s_pj", "c_pj"), ("s_dt", "c_dt"))
+
+    def derive(self) -> DerivedSystem:
+        return derive_ssc(self)
+
+    def to_json(self) -> dict[str, Any]:
+        f = format_rational
+        pair = lambda iv: [f(iv[0]), f(iv[1])]
+        return {"kind": "SSC", "name": self.name, "robot": self.robot, "leaders": list(self.leaders),
+                "k1": f(self.k1), "d": f(self.d), "l_d": [f(x) for x in self.l_d], "side": self.side,
+                "outputs": {"e_l": f(self.e_l)},
+                "leader_inputs": {"v_i": pair(self.leader_v[0]), "v_j": pair(self.leader_v[1]),
+                                  "w_i": pair(self.leader_w)},
+                "arcs": {k: pair(a) for k, a in zip(("psi_ik", "psi_jk", "dtheta"), self.arcs, strict=True)},
+                "input_limits": {"v_max": None if self.v_max is None else f(self.v_max),
+                                 "w_max": None if self.w_max is None else f(self.w_max)}}
+
+    def identity(self) -> tuple:
+        return (self.kind, self.name, self.robot, self.leaders, self.k1, self.d, self.l_d, self.side,
+                self.leader_v, self.leader_w)
+
+    def goal_boxes(self) -> dict[str, tuple[Fraction, Fraction]]:
+        """The goal's separation boxes ``l1_C``, ``l2_C``: ``l^d +- E_l`` of each leader."""
+        return {f"l{k + 1}": (l - self.e_l, l + self.e_l) for k, l in enumerate(self.l_d)}
+
+    def outputs_within(self, domain: SscSpec) -> bool:
+        return True  # the separations are compared by the glue itself; SSC has no bearing output
+
+    domain_constraints = ("separation_0", "separation_1", "orientation")
+
+    def describe(self) -> str:
+        return (f"{self.name} (SSC of {self.robot} from {self.leaders[0]}, {self.leaders[1]}: k1={self.k1}, "
+                f"d={self.d}, l^d=({self.l_d[0]}, {self.l_d[1]}), side {self.side}; outputs |e_l| <= "
+                f"{float(self.e_l):.6g}; leader inputs v_i in [{float(self.leader_v[0][0]):g}, "
+                f"{float(self.leader_v[0][1]):g}], v_j in [{float(self.leader_v[1][0]):g}, "
+                f"{float(self.leader_v[1][1]):g}], |w_i| <= {float(self.leader_w[1]):g})")
 
 
 # ---------------------------------------------------------------------------------------------- JSON
@@ -113,10 +228,18 @@ def _obj(raw: Any, keys: set[str], where: str) -> Mapping[str, Any]:
     return raw
 
 
-def controller_from_json(raw: Any, where: str = "claim.controller") -> SbcSpec:
+def controller_from_json(raw: Any, where: str = "claim.controller") -> SbcSpec | SscSpec:
+    """The controller spec of a claim, by its ``kind`` (``SBC`` or ``SSC``)."""
+    kind = raw.get("kind") if isinstance(raw, Mapping) else None
+    parse = _PARSERS.get(kind) if isinstance(kind, str) else None
+    if parse is None:
+        raise CertificateFormatError(f"{where}.kind: only {' and '.join(sorted(_PARSERS))} controllers are derived "
+                                     "by the checker")
+    return parse(raw, where)
+
+
+def _sbc_from_json(raw: Any, where: str) -> SbcSpec:
     data = _obj(raw, _KEYS, where)
-    if data.get("kind") != "SBC":
-        raise CertificateFormatError(f"{where}.kind: only 'SBC' controllers are derived by the checker")
     names = []
     for key in ("name", "robot", "leader"):
         if not isinstance(data.get(key), str) or not data[key]:
@@ -138,7 +261,7 @@ def controller_from_json(raw: Any, where: str = "claim.controller") -> SbcSpec:
         if data.get("leader_inputs") is not None:
             raise CertificateFormatError(f"{where}: leader_inputs and leader_law exclude each other")
         lw = _obj(data["leader_law"], {"controller", "e_bound"}, f"{where}.leader_law")
-        inner = controller_from_json(lw.get("controller"), f"{where}.leader_law.controller")
+        inner = _sbc_from_json(lw.get("controller"), f"{where}.leader_law.controller")
         if inner.leader_law is not None:
             raise CertificateFormatError(f"{where}.leader_law: one level of leader law at most")
         bound = parse_rational(lw.get("e_bound"), f"{where}.leader_law.e_bound")
@@ -151,7 +274,61 @@ def controller_from_json(raw: Any, where: str = "claim.controller") -> SbcSpec:
                    leader_w, v_max, w_max, leader_law)
 
 
-def controller_to_json(spec: SbcSpec) -> dict[str, Any]:
+_SSC_KEYS = {"kind", "name", "robot", "leaders", "k1", "d", "l_d", "side", "outputs", "leader_inputs", "arcs",
+             "input_limits"}
+
+
+def _ssc_from_json(raw: Any, where: str) -> SscSpec:
+    data = _obj(raw, _SSC_KEYS, where)
+    for key in ("name", "robot"):
+        if not isinstance(data.get(key), str) or not data[key]:
+            raise CertificateFormatError(f"{where}.{key}: expected a non-empty string")
+    leaders = data.get("leaders")
+    if not isinstance(leaders, list) or len(leaders) != 2 or not all(isinstance(x, str) and x for x in leaders):
+        raise CertificateFormatError(f"{where}.leaders: expected two robot names")
+    k1, d = (parse_rational(data.get(k), f"{where}.{k}") for k in ("k1", "d"))
+    if d == 0:
+        raise CertificateFormatError(f"{where}.d: the law divides by d")
+    l_d = data.get("l_d")
+    if not isinstance(l_d, list) or len(l_d) != 2:
+        raise CertificateFormatError(f"{where}.l_d: expected two separations")
+    l_d = tuple(parse_rational(x, f"{where}.l_d") for x in l_d)
+    side = data.get("side")
+    if not isinstance(side, str) or side not in SIDES:
+        raise CertificateFormatError(f"{where}.side: expected 'left' or 'right'")
+    e_l = parse_rational(_obj(data.get("outputs"), {"e_l"}, f"{where}.outputs").get("e_l"), f"{where}.outputs.e_l")
+    if e_l < 0:
+        raise CertificateFormatError(f"{where}.outputs.e_l: must be non-negative")
+    inputs = _obj(data.get("leader_inputs"), {"v_i", "v_j", "w_i"}, f"{where}.leader_inputs")
+    v_i, v_j, w_i = (_interval(inputs.get(k), f"{where}.leader_inputs.{k}") for k in ("v_i", "v_j", "w_i"))
+    arcs_raw = _obj(data.get("arcs"), {"psi_ik", "psi_jk", "dtheta"}, f"{where}.arcs")
+    arcs = []
+    for key in ("psi_ik", "psi_jk", "dtheta"):
+        centre, half = _pair(arcs_raw.get(key), f"{where}.arcs.{key}")
+        if half < 0:
+            raise CertificateFormatError(f"{where}.arcs.{key}: negative half-width")
+        arcs.append((centre, half))
+    limits = _obj(data.get("input_limits") or {}, {"v_max", "w_max"}, f"{where}.input_limits")
+    v_max, w_max = (None if limits.get(k) is None else parse_rational(limits[k], f"{where}.input_limits.{k}")
+                    for k in ("v_max", "w_max"))
+    return SscSpec(data["name"], data["robot"], (leaders[0], leaders[1]), k1, d, l_d, side, e_l, (v_i, v_j), w_i,
+                   tuple(arcs), v_max, w_max)
+
+
+def _pair(raw: Any, where: str) -> tuple[Fraction, Fraction]:
+    if not isinstance(raw, list) or len(raw) != 2:
+        raise CertificateFormatError(f"{where}: expected [centre, half-width]")
+    return parse_rational(raw[0], where), parse_rational(raw[1], where)
+
+
+_PARSERS = {"SBC": _sbc_from_json, "SSC": _ssc_from_json}
+
+
+def controller_to_json(spec: SbcSpec | SscSpec) -> dict[str, Any]:
+    return spec.to_json()
+
+
+def _sbc_to_json(spec: SbcSpec) -> dict[str, Any]:
     f = format_rational
     out: dict[str, Any] = {"kind": "SBC", "name": spec.name, "robot": spec.robot, "leader": spec.leader,
                            "k1": f(spec.k1), "k2": f(spec.k2), "d": f(spec.d), "l_d": f(spec.l_d),
@@ -159,15 +336,19 @@ def controller_to_json(spec: SbcSpec) -> dict[str, Any]:
                            "input_limits": {"v_max": None if spec.v_max is None else f(spec.v_max),
                                             "w_max": None if spec.w_max is None else f(spec.w_max)}}
     if spec.leader_law is not None:
-        out["leader_law"] = {"controller": controller_to_json(spec.leader_law.spec),
+        out["leader_law"] = {"controller": _sbc_to_json(spec.leader_law.spec),
                              "e_bound": f(spec.leader_law.e_bound)}
     else:
         out["leader_inputs"] = {"v": [f(x) for x in spec.leader_v], "w": [f(x) for x in spec.leader_w]}
     return out
 
 
-def describe(spec: SbcSpec) -> str:
+def describe(spec: SbcSpec | SscSpec) -> str:
     """One line naming the controller, for the claim's meaning."""
+    return spec.describe()
+
+
+def _describe_sbc(spec: SbcSpec) -> str:
     lead = (f"leader {spec.leader} running {spec.leader_law.spec.name} in its goal" if spec.leader_law else
             f"leader inputs v in [{float(spec.leader_v[0]):g}, {float(spec.leader_v[1]):g}], "
             f"w in [{float(spec.leader_w[0]):g}, {float(spec.leader_w[1]):g}]")
@@ -210,15 +391,9 @@ def reduce_circle(p: Polynomial, s_name: str, c_name: str) -> Polynomial:
     return Polynomial(v, out)
 
 
-def _pairs(spec: SbcSpec) -> list[tuple[str, str]]:
-    pairs = [("s_psi", "c_psi")]
-    if spec.leader_law is not None:
-        pairs += [("s_psiL", "c_psiL"), ("s_eL", "c_eL")]
-    return pairs
-
-
-def normal_form(p: Polynomial, spec: SbcSpec) -> Polynomial:
-    for s_name, c_name in _pairs(spec):
+def normal_form(p: Polynomial, spec: SbcSpec | SscSpec) -> Polynomial:
+    """``p`` reduced modulo :math:`s^2 + c^2 = 1` of every circle pair of the spec's parameters."""
+    for s_name, c_name in spec.circle_pairs:
         p = reduce_circle(p, s_name, c_name)
     return p
 
@@ -231,7 +406,11 @@ class DerivedSystem:
     exact_box: tuple[tuple[str, tuple[Fraction, Fraction]], ...]
     arcs: tuple[tuple[str, str, Fraction, Fraction], ...]  # (cos name, sin name, centre, half-width)
     dynamics: tuple[Polynomial, Polynomial]
-    inputs: dict[str, Polynomial]  # v, w of the follower
+    inputs: dict[str, Polynomial]  # v, w of the follower (empty: no input claim may name a quantity)
+    #: the claim's dynamics may be these times a positive rational constant (a constant time rescaling)
+    up_to_positive_factor: bool = False
+    #: must be > 0 on the parameter box (the time rescaling), with the parameters it depends on
+    positive: Polynomial | None = None
 
 
 def derive_sbc(spec: SbcSpec) -> DerivedSystem:
@@ -260,6 +439,40 @@ def derive_sbc(spec: SbcSpec) -> DerivedSystem:
                          {"v": normal_form(v, spec), "w": normal_form(w, spec)})
 
 
+def derive_ssc(spec: SscSpec) -> DerivedSystem:
+    """The SSC follower's internal dynamics, time-rescaled by ``SIDES[side] * d sin(gamma_ik - gamma_jk)``.
+
+    With :math:`\\gamma_{ik} = \\psi_{ik} + e`, :math:`\\gamma_{jk} = \\psi_{jk} - \\delta_\\theta + e`
+    (:math:`\\delta_\\theta = \\theta_i - \\theta_j`), the law of eq. (7) gives
+
+    .. math::
+        \\omega_k\\, d \\sin(\\gamma_{ik} - \\gamma_{jk}) = s_{ik}\\cos\\gamma_{jk} - s_{jk}\\cos\\gamma_{ik}
+        + v_i\\cos\\psi_{ik}\\cos\\gamma_{jk} - v_j\\cos\\psi_{jk}\\cos\\gamma_{ik},
+
+    and :math:`\\dot e = \\omega_i - \\omega_k`; the determinant does not depend on :math:`e`.
+    """
+    variables = STATES + SSC_PARAMETERS
+    var = {n: Polynomial.variable(variables, n) for n in variables}
+    s_e, c_e = var["s_e"], var["c_e"]
+    c_pi, s_pi, c_pj, s_pj, c_dt, s_dt = (var[n] for n in ("c_pi", "s_pi", "c_pj", "s_pj", "c_dt", "s_dt"))
+    cos_gi = c_pi * c_e - s_pi * s_e
+    c_jd = c_pj * c_dt + s_pj * s_dt  # cos(psi_jk - dtheta)
+    s_jd = s_pj * c_dt - c_pj * s_dt  # sin(psi_jk - dtheta)
+    cos_gj = c_jd * c_e - s_jd * s_e
+    num = (var["e_li"].scale(spec.k1) * cos_gj - var["e_lj"].scale(spec.k1) * cos_gi
+           + var["v_i"] * c_pi * cos_gj - var["v_j"] * c_pj * cos_gi)
+    sin_diff = s_pi * c_pj - c_pi * s_pj  # sin(psi_ik - psi_jk)
+    cos_diff = c_pi * c_pj + s_pi * s_pj
+    det = (sin_diff * c_dt + cos_diff * s_dt).scale(spec.d)  # d sin(gamma_ik - gamma_jk)
+    scale = det.scale(SIDES[spec.side])
+    g = normal_form((det * var["w_i"] - num).scale(SIDES[spec.side]), spec)  # (scale) * de/dt
+    exact = [("v_i", spec.leader_v[0]), ("v_j", spec.leader_v[1]), ("w_i", spec.leader_w),
+             ("e_li", (-spec.e_l, spec.e_l)), ("e_lj", (-spec.e_l, spec.e_l))]
+    arcs = [("c_pi", "s_pi", *spec.arcs[0]), ("c_pj", "s_pj", *spec.arcs[1]), ("c_dt", "s_dt", *spec.arcs[2])]
+    return DerivedSystem(SSC_PARAMETERS, tuple(exact), tuple(arcs), (c_e * g, -(s_e * g)), {},
+                         up_to_positive_factor=True, positive=normal_form(scale, spec))
+
+
 def _arc_contained(centre: Fraction, half: Fraction, c_box, s_box) -> bool:
     """``(cos t, sin t)`` inside the boxes for every ``t`` in ``[centre - half, centre + half]`` (rigorous)."""
     iv = mpmath.iv
@@ -276,9 +489,9 @@ def _arc_contained(centre: Fraction, half: Fraction, c_box, s_box) -> bool:
             iv.prec = old
 
 
-def check_controller(spec: SbcSpec, system) -> tuple[list[str], DerivedSystem | None]:
+def check_controller(spec: SbcSpec | SscSpec, system) -> tuple[list[str], DerivedSystem | None]:
     """Failures (empty: the claim's system is the closed loop of ``spec``) and the derived system."""
-    derived = derive_sbc(spec)
+    derived = spec.derive()
     if system.states != STATES or system.parameters != derived.parameters:
         return [f"controller {spec.name}: expected states {STATES} and parameters {derived.parameters}"], None
     if len(system.angles) != 1 or (system.angles[0].sin_name, system.angles[0].cos_name) != STATES:
@@ -293,8 +506,40 @@ def check_controller(spec: SbcSpec, system) -> tuple[list[str], DerivedSystem | 
         if not _arc_contained(centre, half, box[c_name], box[s_name]):
             failures.append(f"controller {spec.name}: the box of ({c_name}, {s_name}) does not contain the arc "
                             f"{float(centre):.9g} +- {float(half):.6g} rad")
-    for k, (mine, theirs) in enumerate(zip(derived.dynamics, system.dynamics, strict=True)):
-        if normal_form(theirs, spec) != mine:
+    theirs = tuple(normal_form(reduce_circle(p, *STATES), spec) for p in system.dynamics)
+    mine = tuple(normal_form(reduce_circle(p, *STATES), spec) for p in derived.dynamics)
+    factor = _positive_factor(theirs, mine) if derived.up_to_positive_factor else Fraction(1)
+    for k, (m, t) in enumerate(zip(mine, theirs, strict=True)):
+        if factor is None or t != m.scale(factor):
             failures.append(f"controller {spec.name}: the claim's dynamics of {STATES[k]} are not the closed loop "
-                            "the checker derives from the controller (gains, d, l^d or the law differ)")
+                            "the checker derives from the controller (gains, d, side or the law differ)")
+    if derived.positive is not None and not failures:
+        failures.extend(_positive_on_box(spec, derived.positive, box))
     return failures, derived
+
+
+def _positive_factor(theirs, mine) -> Fraction | None:
+    """The rational ``f > 0`` with ``theirs = f * mine`` read off one coefficient (None: there is none)."""
+    for t, m in zip(theirs, mine, strict=True):
+        for mono, coeff in m.items():
+            if coeff != 0:
+                f = t.coefficient(mono) / coeff
+                return f if f > 0 else None
+    return None
+
+
+def _positive_on_box(spec, p: Polynomial, box) -> list[str]:
+    """``p > 0`` at every vertex of the box of the parameters it depends on (``p`` multilinear: that decides)."""
+    used = [q for q in p.variables if p.depends_on(q)]
+    if any(q in STATES for q in used) or any(p.degree_in(q) > 1 for q in used):
+        return [f"controller {spec.name}: the time rescaling is not multilinear in the parameters"]
+    if len(used) > 16:
+        return [f"controller {spec.name}: the time rescaling depends on more than 16 parameters"]
+    zero = {q: Fraction(0) for q in p.variables}
+    for corner in itertools.product(*[box[q] for q in used]):
+        value = p.evaluate({**zero, **dict(zip(used, corner, strict=True))})
+        if value <= 0:
+            where = ", ".join(f"{q}={format_rational(x)}" for q, x in zip(used, corner, strict=True))
+            return [f"controller {spec.name}: the time rescaling d sin(gamma_ik - gamma_jk) x side is not positive "
+                    f"at ({where}): the box reaches the singular set or the other side"]
+    return []

@@ -54,6 +54,7 @@ from proofs.claims import (
 from proofs.controllers import (
     QUANTITIES,
     SbcSpec,
+    SscSpec,
     check_controller,
     controller_from_json,
     controller_to_json,
@@ -421,20 +422,20 @@ class AngleBandData:
     level: Fraction
     outer_level: Fraction
     #: the controller whose closed loop the system must be (``proofs.controllers``); None: not bound
-    controller: SbcSpec | None = None
+    controller: SbcSpec | SscSpec | None = None
 
 
-def _parse_controller(data) -> SbcSpec | None:
+def _parse_controller(data) -> SbcSpec | SscSpec | None:
     return None if data.get("controller") is None else controller_from_json(data["controller"])
 
 
-def _encode_controller(out: dict, spec: SbcSpec | None) -> dict:
+def _encode_controller(out: dict, spec: SbcSpec | SscSpec | None) -> dict:
     if spec is not None:
         out["controller"] = controller_to_json(spec)
     return out
 
 
-def _controller_failures(system, spec: SbcSpec | None):
+def _controller_failures(system, spec: SbcSpec | SscSpec | None):
     if spec is None:
         return [], None
     return check_controller(spec, system)
@@ -496,7 +497,7 @@ class AngleBoundData:
     p: Polynomial
     upper: Fraction
     level: Fraction
-    controller: SbcSpec | None = None
+    controller: SbcSpec | SscSpec | None = None
     #: with a controller: ``p`` is this input of the follower (``v``, ``-v``, ``w``, ``-w``); None: any p
     quantity: str | None = None
 
@@ -539,6 +540,8 @@ class AngleBoundClaim(ClaimKind):
             return failures
         if data.quantity is not None:
             sign, name = (-1, data.quantity[1:]) if data.quantity.startswith("-") else (1, data.quantity)
+            if name not in derived.inputs:
+                return [f"claim.quantity: {data.controller.kind} claims do not name the follower's input"]
             if normal_form(data.p, data.controller) != derived.inputs[name].scale(sign):
                 return [f"p is not the follower's {data.quantity} under {data.controller.name}'s law"]
         failures = _not_multilinear(data.p, system.parameters, "p")

@@ -189,3 +189,19 @@ def test_every_certified_verdict_names_a_file_the_checker_accepts(run):
     assert len(found) >= 20  # controllers, prepares and the certificate rows
     dwell = report["switched"]["dwell_time"]
     assert dwell["verdict"] == "linearised"
+
+
+def test_ssc_certificates_are_bound_to_their_controller_and_side(run):
+    """The S13S23 goal certificate names its SSC (side included); the checker re-derives the closed loop, so a
+    certificate whose ``side`` (or gain) was flipped is rejected, not accepted as a claim about the mirror."""
+    _, out = run
+    path = next(p for p in (out / "certs").glob("*S13S23*goal*.json") if "nonsingular" not in p.name)
+    data = json.loads(path.read_text())
+    spec = data["claim"]["controller"]
+    assert spec["kind"] == "SSC" and spec["side"] == "left" and spec["leaders"] == ["R1", "R2"]
+    assert check_certificate(certificate_from_json(data)).valid
+    for key, value in (("side", "right"), ("k1", "3"), ("d", "1/5")):
+        bad = json.loads(path.read_text())
+        bad["claim"]["controller"][key] = value
+        result = check_certificate(certificate_from_json(bad))
+        assert not result.valid and "not the closed loop" in result.reason, (key, result.reason)

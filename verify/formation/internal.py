@@ -30,7 +30,7 @@ import sympy as sp
 
 from hybrid.formation import SBC, SSC
 from proofs.certificate import AngleRecast, OriginalSystem, SystemSpec
-from proofs.controllers import LeaderSpec, SbcSpec
+from proofs.controllers import LeaderSpec, SbcSpec, SscSpec
 from proofs.polynomial import Polynomial
 
 from .exact import arc_box, to_fraction
@@ -80,7 +80,7 @@ class InternalModel:
     #: determinant): the inputs themselves are rational, their scaled numerators polynomial
     input_scale: sp.Expr | None = None
     #: the controller the checker derives this system from (``proofs.controllers``); None for mutated laws
-    spec: SbcSpec | None = None
+    spec: SbcSpec | SscSpec | None = None
 
     def polynomial(self, expr: sp.Expr) -> Polynomial:
         """An expression in ``e`` (through sin/cos) and the parameters, recast exactly into (s_e, c_e)."""
@@ -285,8 +285,14 @@ def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, bo
     e_dot_scaled = sp.expand(orientation * (den * wi - num))
     D = Polynomial.from_sympy(sp.expand(orientation * den), STATES + params)
     scale = sp.expand(orientation * den)
+    spec = None
+    if law_w is None:  # the configured law: the checker re-derives it from the spec (side included)
+        arcs = tuple((Fraction(c), Fraction(h)) for c, h in (*bearings, relative_heading))
+        spec = SscSpec(ctrl.name, ctrl.robot, tuple(ctrl.leaders), to_fraction(ctrl.k1), to_fraction(d),
+                       tuple(to_fraction(x) for x in ctrl.l_d), ctrl.side, box.e_l,
+                       ((env_i.v_lo, env_i.v_hi), (env_j.v_lo, env_j.v_hi)), (-env_i.w, env_i.w), arcs)
     model = InternalModel(ctrl.name, polynomial_system(e_dot_scaled, params, pbox), e_dot_scaled, params, pbox,
-                          (sp.expand(orientation * num_v), sp.expand(orientation * num)), scale)
+                          (sp.expand(orientation * num_v), sp.expand(orientation * num)), scale, spec)
     return model, D, orientation
 
 
