@@ -17,6 +17,7 @@ domain (an output box around its goal), and the report says so.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -29,7 +30,9 @@ from verify.formation.domains import ControllerResult, DomainOptions, certify_co
 from verify.formation.kinds import certifier_of
 from verify.formation.kit import contains_goal
 from verify.formation.prepares import PreparesOptions, PreparesResult, decide_prepares
+from verify.formation.sampled import certify_sampled, row_assumptions, sampled_row
 from verify.guards_check import GuardReport, check_guards
+from verify.run_claim import decide_run, run_to_json, transitions_to_json
 
 __all__ = ["CompositionOptions", "CertificateRow", "CompositionReport", "check_composition", "report_to_json",
            "compare_to_baseline"]
@@ -219,8 +222,6 @@ def check_composition(formation: Formation, options: CompositionOptions | None =
     paths = _backchain(formation, prepares)
     run = None
     if options.run:
-        from verify.run_claim import decide_run
-
         t4 = time.perf_counter()
         say("the whole run: initial set, transitions, progress, separation")
         run = decide_run(formation, controllers, prepares, paths, progress=say)
@@ -237,8 +238,6 @@ def check_composition(formation: Formation, options: CompositionOptions | None =
 
 def _loops(formation: Formation, controllers: dict, options: CompositionOptions, say, timings: dict) -> dict:
     """Each row's stated assumptions, and (``options.sampled``) its sampled-loop verdict and T*."""
-    from verify.formation.sampled import certify_sampled, row_assumptions, sampled_row
-
     t = time.perf_counter()
     sampled = certify_sampled(formation, controllers, progress=say) if options.sampled else {}
     if options.sampled:
@@ -250,8 +249,6 @@ def _loops(formation: Formation, controllers: dict, options: CompositionOptions,
 
 def _goal_inside_domain(results: dict[str, ControllerResult]) -> dict[str, ControllerResult]:
     """A leader-following domain that does not contain its own goal is not a certified domain (downgraded)."""
-    import dataclasses
-
     out = {}
     for name, r in results.items():
         if certifier_of(r.kind).pose_domain and r.verdict is Verdict.CERTIFIED and not contains_goal(r.domain, r.goal):
@@ -337,8 +334,6 @@ def _region_json(region):
 
 def _extra_json(r: ControllerResult) -> dict:
     """The reach numbers of AutonNavig and the distance-to-obstacle half-widths of SDoC, when certified."""
-    import dataclasses
-
     out = {}
     if getattr(r, "reach", None) is not None:
         out["reach"] = dataclasses.asdict(r.reach)
@@ -396,8 +391,6 @@ def _row_files(row_id: str, files: dict[str, str]) -> list[str]:
 def _run_json(report: CompositionReport, files: dict[str, str]) -> dict:
     if report.run is None:
         return {}
-    from verify.run_claim import run_to_json, transitions_to_json
-
     return {"run": run_to_json(report.run, files), "transitions": transitions_to_json(report.run, files)}
 
 

@@ -31,12 +31,14 @@ formation (their transitions stay INCONCLUSIVE).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
 
 from hybrid.formation import Formation
 from proofs.certificate import Certificate
+from proofs.interval import Constraint, leaf_violation
 from proofs.verdict import Verdict
 from verify.formation.kinds import certifier_of
 from verify.formation.kit import ControllerResult
@@ -150,8 +152,6 @@ def initial_step(formation: Formation, results, robot: str, ctrl: str, boxes, op
         return RunStep("initial", f"initial/{robot}", (robot,), Verdict.INCONCLUSIVE,
                        f"{robot} starts under {ctrl}, which has no certified domain")
     region = res.goal if is_leader else res.domain
-    import dataclasses
-
     as_region = {**results, ctrl: dataclasses.replace(res, domain=region)}
     mode = mode_running(formation, robot, ctrl)
     involved = {robot, *c.leaders} - {formation.reference.robot}
@@ -196,8 +196,6 @@ def initial_step(formation: Formation, results, robot: str, ctrl: str, boxes, op
 
 
 def _holds_at(h, strict, point) -> bool:
-    from proofs.interval import Constraint, leaf_violation
-
     try:
         return leaf_violation([Constraint("atom", "", h, None, Fraction(0), strict)],
                               {k: (v, v) for k, v in point.items()}) is None

@@ -29,6 +29,7 @@ obstacle" in a witness; a transition *to* an obstacle controller stays INCONCLUS
 from __future__ import annotations
 
 import math
+import random
 from dataclasses import dataclass
 from fractions import Fraction
 
@@ -45,6 +46,7 @@ from verify.formation.kinds import certifier_of
 from verify.formation.kit import ControllerResult
 from verify.formation.prepares import SymbolicPoses, domain_constraints
 from verify.inclusion import InclusionOptions, decide_inclusion, min_upper_bound
+from verify.separation import poses_at
 
 __all__ = ["TransitionResult", "decide_transition", "transition_pairs", "transition_to_json", "HANDOVER_DISTANCE",
            "guard_of", "mode_running"]
@@ -409,8 +411,6 @@ def _decide_in_domain(formation, results, robot, source, target, assignment, gua
 
 def _sample_witness(poses, variables, box, clause, dom, options, samples: int = 300) -> dict | None:
     """Random rational points of the box: one where the clause holds and the target's domain fails, re-checked."""
-    import random
-
     rng = random.Random(options.seed)
     for _ in range(samples):
         point = {k: str(lo + (hi - lo) * Fraction(rng.randrange(10**6 + 1), 10**6))
@@ -434,8 +434,6 @@ def _check_domain_witness(poses, variables, point_text, clause, dom) -> dict | N
         return None
     if bad is None:
         return None
-    from verify.separation import poses_at
-
     robots = [r for r in poses.cache]
     return {"point": point_text, "violated": bad, "poses": poses_at(poses, robots, point),
             "frame": "reference robot's frame (m, rad)"}
@@ -579,8 +577,6 @@ def _region_witness(formation, results, robot, source, target, assignment, guard
             return None
     except Exception:  # interval evaluation could not bound an expression at the point: not a witness
         return None
-    from verify.separation import poses_at
-
     robots = list(poses.cache)
     return {"point": {k: str(v) for k, v in point.items()}, "violated": bad,
             "poses": poses_at(poses, robots, point), "handover_from": {robot: near, "rule_of": source},

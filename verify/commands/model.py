@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from hybrid.automaton import HybridAutomaton
 from verify.formation.kinds import certifier_of
 
 from ._common import add_config_argument, load
@@ -38,8 +39,6 @@ def format_model(f) -> str:
         assign = ", ".join(f"{r}:{c}" for r, c in m.assignment)
         edges = " ".join(f"{a}->{b}" for a, b in f.edges(m.name))
         out.append(f"  {m.name:8s} {assign}{flag}\n           graph: {edges}")
-    from hybrid.automaton import HybridAutomaton
-
     a = HybridAutomaton.from_formation(f)
     out.append("switching rules:")
     for r in f.rules:
