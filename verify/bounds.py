@@ -35,7 +35,7 @@ from .formation.internal import Envelope
 from .formation.kinds import certifier_of
 from .formation.kit import DomainOptions, certify_band, reference_envelope, scan_band
 
-__all__ = ["BoundRow", "EquilibriumWitness", "controller_bounds", "sweep_sbc", "equilibrium_witness"]
+__all__ = ["BoundRow", "EquilibriumWitness", "controller_bounds", "sweep_sbc", "equilibrium_witness", "reference_led"]
 
 
 @dataclass(frozen=True)
@@ -159,18 +159,15 @@ def controller_bounds(formation: Formation, options: DomainOptions = THEOREM_OPT
     As the theorems state them, for the unsaturated loop (default ``THEOREM_OPTIONS``).
     """
     rows = []
-    ref = formation.reference.robot
+    direct = {c.name for c in reference_led(formation)}
     results = certify_controllers(formation, options, progress=progress)
     for ctrl in formation.controllers:
         cert = certifier_of(ctrl)
         if cert.paper_constant is None:
             continue  # no theorem of the paper bounds this kind
         paper_c = getattr(formation.assumptions, cert.paper_constant)
-        # led by the reference robot alone: the theorem's bound straight from its input bounds
-        direct = _direct_bound(formation, ctrl, reference_envelope(formation), options) \
-            if ctrl.leaders == (ref,) else None
-        if direct is not None:
-            rows.append(direct)
+        if ctrl.name in direct:  # the theorem's bound straight from the reference robot's input bounds
+            rows.append(_direct_bound(formation, ctrl, reference_envelope(formation), options))
             continue
         r = results.get(ctrl.name)
         start = time.perf_counter()
@@ -186,6 +183,15 @@ def controller_bounds(formation: Formation, options: DomainOptions = THEOREM_OPT
                              "confirmed" if r.domain else "conditional", cert.theorem_condition, None, {},
                              time.perf_counter() - start, **_band_fields(r.goal_interval)))
     return rows
+
+
+def reference_led(formation: Formation) -> list:
+    """Controllers led by the reference robot alone whose kind builds its goal model from that robot's bounds.
+
+    Their bound is the theorem's directly (:func:`controller_bounds`), and :func:`sweep_sbc` sweeps it.
+    """
+    ref = formation.reference.robot
+    return [c for c in formation.controllers if c.leaders == (ref,) and certifier_of(c).has_goal_model]
 
 
 def sweep_sbc(formation: Formation, ctrl: SBC, v_min: list[float], w_max: list[float],

@@ -39,8 +39,7 @@ def _grid(lo: float, hi: float, n: int) -> list[float]:
 def run(args) -> int:
     import numpy as np  # noqa: F401  (heavy imports only once the verb runs)
 
-    from hybrid.formation import SBC
-    from verify.bounds import controller_bounds, sweep_sbc
+    from verify.bounds import controller_bounds, reference_led, sweep_sbc
 
     formation = load(args.config)
     check_output_file(args.plot, "--plot", (".png", ".svg"))
@@ -62,14 +61,11 @@ def run(args) -> int:
                       f"(certified), worst case found [{r.worst_lower_deg:.3f}, {r.worst_upper_deg:.3f}] deg")
         sweeps = {}
         if args.sweep > 0:
-            ref = formation.reference.robot
             vs = _grid(a.V_min * 0.5, a.V_min * 1.5, args.sweep)
             ws = _grid(0.0, max(a.W_max, 1e-3) * 2.0, args.sweep)
-            for ctrl in formation.controllers:
-                if isinstance(ctrl, SBC) and ctrl.leader == ref:
-                    progress(f"sweeping {ctrl.name} over V_min x W_max ({args.sweep} x {args.sweep})")
-                    sweeps[ctrl.name] = {"V_min": vs, "W_max": ws,
-                                         "bound_deg": sweep_sbc(formation, ctrl, vs, ws).tolist()}
+            for ctrl in reference_led(formation):
+                progress(f"sweeping {ctrl.name} over V_min x W_max ({args.sweep} x {args.sweep})")
+                sweeps[ctrl.name] = {"V_min": vs, "W_max": ws, "bound_deg": sweep_sbc(formation, ctrl, vs, ws).tolist()}
     if args.plot and sweeps:
         _plot(sweeps, args.plot, a)
     if args.json:

@@ -44,6 +44,7 @@ def test_facets_are_consistent_with_the_flags():
         assert not (cert.reaches and cert.pose_domain)
         if cert.paper_constant is not None:
             assert cert.paper_constant in ("c1", "c2") and cert.theorem_condition
+        assert cert.has_goal_model == ("goal_model" in overrides)
     assert [k for k, c in CERTIFIERS.items() if c.sided] == ["SSC"]
     assert [k for k, c in CERTIFIERS.items() if c.reaches] == ["AutonNavig"]
 

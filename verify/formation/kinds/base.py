@@ -100,6 +100,11 @@ class KindCertifier:
         """The goal's internal model with the leader's inputs in ``env`` (a theorem's direct bound), or None."""
         return None
 
+    @property
+    def has_goal_model(self) -> bool:
+        """The kind builds its goal model from a leader envelope alone (:meth:`goal_model`)."""
+        return type(self).goal_model is not KindCertifier.goal_model
+
     def pose_box(self, boxes: Mapping[str, PoseBox], ctrl, d: float, goal: GoalSpec) -> PoseBox | None:
         """Interval enclosure of the follower's pose with its leaders in ``boxes`` and itself in ``goal``."""
         return None
