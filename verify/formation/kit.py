@@ -237,7 +237,20 @@ def _box_vertices(box) -> np.ndarray:
 
 
 def scan_band(model: InternalModel, grid: int) -> BandScan:
-    """Scan dV/dt = sin(e) e' at every vertex of the parameter box (exact worst case for multilinear e')."""
+    """Scan dV/dt = sin(e) e' at every vertex of the parameter box (exact worst case for multilinear e').
+
+    Parameters
+    ----------
+    model : InternalModel
+        The internal dynamics and their parameter box.
+    grid : int
+        Points of the orientation error in (0, pi).
+
+    Returns
+    -------
+    BandScan
+        The first band of decrease (``inner``, ``outer``) and the vertices that bound it.
+    """
     es = np.linspace(math.pi / grid, math.pi * (1 - 1 / grid), grid)
     scan = VertexScan.of(model, model.e_dot, vertex_array(model))
     worst = np.full(es.shape, -np.inf)
@@ -281,7 +294,24 @@ def short_rational(x: float, up: bool) -> Fraction:
 
 
 def certify_band(model: InternalModel, inner: float, outer: float, back_off) -> tuple:
-    """Try claimed levels between the numeric worst cases, backing off until the checker accepts."""
+    """Try claimed levels between the numeric worst cases, backing off until the checker accepts.
+
+    Parameters
+    ----------
+    model : InternalModel
+        The internal dynamics.
+    inner, outer : float
+        The scan's worst cases [rad] (:class:`BandScan`): the band claimed lies strictly between them.
+    back_off : sequence of float
+        Relative margins tried, in order.
+
+    Returns
+    -------
+    result : object or None
+        The last ``angle_band`` attempt (CERTIFIED when a level was accepted).
+    lo, hi : Fraction or None
+        The certified goal level and the outer level it is entered from (None, None: none accepted).
+    """
     last = None
     for margin in back_off:
         lo = short_rational(orientation_level(inner) * (1 + margin) + 1e-9, up=True)
@@ -296,7 +326,26 @@ def certify_band(model: InternalModel, inner: float, outer: float, back_off) -> 
 
 
 def certify_envelope(model: InternalModel, rho: Fraction, back_off) -> tuple[Envelope | None, list, str]:
-    """Certified bounds on the follower's (v, w) over its goal: ``angle_bound`` claims, exact."""
+    """Certified bounds on the follower's (v, w) over its goal: ``angle_bound`` claims, exact.
+
+    Parameters
+    ----------
+    model : InternalModel
+        The goal's internal model (its ``follower_inputs`` are bounded).
+    rho : Fraction
+        The goal's orientation level.
+    back_off : sequence of float
+        Relative pads tried on the numeric extremes.
+
+    Returns
+    -------
+    envelope : Envelope or None
+        ``v in [v_lo, v_hi]``, ``|w| <= w`` (None: not certified).
+    certificates : list
+        ``(envelope_v_max, ...)`` certificates.
+    reason : str
+        Why not, when ``envelope`` is None.
+    """
     fv, fw, _ = _input_functions(model.follower_inputs, None, model.parameters)
     e_max = math.acos(1 - float(rho))
     es = np.linspace(-e_max, e_max, 2001)[:, None]
@@ -342,7 +391,11 @@ DOMAIN_BAND = 0.02
 
 
 def certify_domain_band(model: InternalModel, e_required: float, back_off) -> tuple:
-    """``angle_band`` on the thin band just inside ``1 - cos e = rho(e_required)``; ``(result, rho_D)``."""
+    """``angle_band`` on the thin band just inside ``1 - cos e = rho(e_required)``; ``(result, rho_D)``.
+
+    Decrease on :math:`[(1 - \\text{DOMAIN\\_BAND})\\, e_{req}, e_{req}]` makes :math:`\\{1 - \\cos e \\le \\rho_D\\}`
+    invariant. ``rho_D`` is None when no level in ``back_off`` was accepted (``result``: the last attempt).
+    """
     last = None
     for margin in back_off:
         hi = short_rational(orientation_level(e_required) * (1 - margin / 10), up=False)
