@@ -19,12 +19,12 @@ config's rules are one (the command re-checks it with ``check-guards``).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from fractions import Fraction
 
 from hybrid.formation import Formation
 from proofs.verdict import Verdict
+from verify.exact_rounding import on_grid
 from verify.formation.kinds import certifier_of
 
 __all__ = ["SynthesizedRule", "SupervisorSynthesis", "synthesize_rules", "range_box_text", "DIGITS"]
@@ -72,11 +72,11 @@ def range_box_text(formation: Formation, ctrl, e_l: float, inward: bool = True) 
     for leader, ld in certifier_of(ctrl).set_points(ctrl).items():
         ldq = Fraction(repr(float(ld)))
         if inward:
-            lo = Fraction(math.ceil((ldq - e) * grid), grid)
-            hi = Fraction(math.floor((ldq + e) * grid), grid)
+            lo = on_grid(ldq - e, grid, up=True)
+            hi = on_grid(ldq + e, grid, up=False)
         else:
-            lo = Fraction(math.floor((ldq - e) * grid) - 1, grid)
-            hi = Fraction(math.ceil((ldq + e) * grid) + 1, grid)
+            lo = on_grid(ldq - e, grid, up=False) - Fraction(1, grid)
+            hi = on_grid(ldq + e, grid, up=True) + Fraction(1, grid)
         m = _name(formation, leader, ctrl.robot)
         parts.append(f"{m} >= {_dec(lo)} and {m} <= {_dec(hi)}")
     return " and ".join(parts)

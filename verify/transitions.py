@@ -43,7 +43,7 @@ from proofs.certificate import Certificate
 from proofs.interval import Constraint, leaf_violation, point_violation
 from proofs.verdict import Verdict
 from verify.formation.kinds import certifier_of
-from verify.formation.kit import ControllerResult
+from verify.formation.kit import ControllerResult, region_level
 from verify.formation.prepares import SymbolicPoses, domain_constraints
 from verify.inclusion import InclusionOptions, decide_inclusion, min_upper_bound
 from verify.separation import poses_at
@@ -342,7 +342,7 @@ def _decide_in_domain(formation, results, robot, source, target, assignment, gua
     except LookupError:
         return done(Verdict.INCONCLUSIVE, f"no certified goal for {', '.join(dict.fromkeys(poses.missing))}")
     variables, box = tuple(poses.variables), tuple(poses.box)
-    levels = [(f"e_{source}", Fraction(res_a.domain.rho).limit_denominator(10**9))]
+    levels = [(f"e_{source}", region_level(res_a.domain))]
     premise = _invariant_box_atoms(formation, robot, source, atoms)
     clauses = [premise + clause for clause in clauses]
     if not clauses:

@@ -27,6 +27,7 @@ import numpy as np
 from proofs.certificate import Certificate, Claim
 from proofs.formation_claims import AngleIntervalData, vertices
 from proofs.verdict import Verdict
+from verify.exact_rounding import near
 from verify.sos.certify import certify_claim
 
 from .internal import InternalModel
@@ -100,16 +101,18 @@ def scan_interval(model: InternalModel, inner: float, outer: float, points: int 
     return scan if scan.ok else None
 
 
+#: ``t = tan(e/2)`` ends of the claims are short rationals with this denominator
+T_DEN = 10**7
+
+
 def _t_down(e: float) -> Fraction:
-    t = math.tan(e / 2)
-    q = Fraction(t).limit_denominator(10**7)
-    return q if q <= t else q - Fraction(1, 10**7)
+    """A short rational ``<= tan(e/2)`` (the best approximation is within one step: one step at most)."""
+    return near(math.tan(e / 2), T_DEN, up=False)
 
 
 def _t_up(e: float) -> Fraction:
-    t = math.tan(e / 2)
-    q = Fraction(t).limit_denominator(10**7)
-    return q if q >= t else q + Fraction(1, 10**7)
+    """A short rational ``>= tan(e/2)``."""
+    return near(math.tan(e / 2), T_DEN, up=True)
 
 
 def _e(t: Fraction) -> float:

@@ -8,7 +8,9 @@ from fractions import Fraction
 import mpmath
 import sympy as sp
 
-__all__ = ["to_fraction", "to_sympy", "grid_rational", "arc_box", "outward"]
+from verify.exact_rounding import outward
+
+__all__ = ["to_fraction", "to_sympy", "POSE_DEN", "arc_box"]
 
 # Padding that covers float rounding of trigonometric values (|error| <= 2 ulp at magnitude <= 1).
 _PAD = 1e-15
@@ -25,19 +27,9 @@ def to_sympy(x: float | Fraction) -> sp.Rational:
     return sp.Rational(f.numerator, f.denominator)
 
 
-def grid_rational(x: float, up: bool, grid: int = 10**9) -> Fraction:
-    """The multiple of ``1/grid`` just above (``up``) or below ``x`` (``ceil``/``floor`` of ``x * grid``)."""
-    return Fraction(math.ceil(x * grid) if up else math.floor(x * grid), grid)
-
-
-_GRID = 10**9  # short rationals keep the exact checker fast
-
-
-def outward(lo: float, hi: float, pad: float = _PAD) -> tuple[Fraction, Fraction]:
-    """A short rational interval (grid 1e-9) containing ``[lo, hi]`` despite float rounding of both ends."""
-    a = Fraction(lo - pad - abs(lo) * pad)
-    b = Fraction(hi + pad + abs(hi) * pad)
-    return Fraction(math.floor(a * _GRID), _GRID), Fraction(math.ceil(b * _GRID), _GRID)
+#: The grid (``1/POSE_DEN``) of the boxes of poses, angles' sines and cosines and bearing slopes the inclusion
+#: claims are stated on: short rationals keep the exact checker fast (:func:`verify.exact_rounding.on_grid`).
+POSE_DEN = 10**9
 
 
 def arc_box(center: float, half_width: float) -> tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction]]:
@@ -53,7 +45,7 @@ def arc_box(center: float, half_width: float) -> tuple[tuple[Fraction, Fraction]
     with mpmath.workprec(80):
         arc = iv.mpf([center - half_width - 1e-12, center + half_width + 1e-12])
         c, s = iv.cos(arc), iv.sin(arc)
-        cb = outward(float(c.a), float(c.b))
-        sb = outward(float(s.a), float(s.b))
+        cb = outward(float(c.a), float(c.b), _PAD, POSE_DEN)
+        sb = outward(float(s.a), float(s.b), _PAD, POSE_DEN)
     clamp = lambda b: (max(b[0], Fraction(-1)), min(b[1], Fraction(1)))
     return clamp(cb), clamp(sb)

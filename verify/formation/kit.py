@@ -34,6 +34,7 @@ from proofs.certificate import Certificate, Claim
 from proofs.formation_claims import AngleBandData, AngleBoundData, vertices
 from proofs.polynomial import Polynomial
 from proofs.verdict import Verdict
+from verify.exact_rounding import near
 from verify.sos.certify import certify_claim
 
 from .bands import goal_interval
@@ -42,12 +43,17 @@ from .geometry import GoalSpec
 from .internal import E, Envelope, InternalModel, OutputBox
 
 __all__ = ["DomainOptions", "Region", "BandScan", "ControllerResult", "GoalBand", "reference_envelope",
-           "VertexScan", "vertex_array", "scan_band", "orientation_level", "short_rational", "certify_band",
+           "VertexScan", "vertex_array", "scan_band", "orientation_level", "BAND_DEN", "certify_band",
            "certify_goal_band", "certify_envelope", "validity_margin", "DOMAIN_BAND", "certify_domain_band",
            "robot_limits", "limited_robot", "required_orientation", "inputs_within", "largest_domain_box",
            "orientation_domain", "prove_domain", "shrink_note", "unchecked_limits_note", "domain_note",
            "certify_goal_interval", "certify_input_limits", "union_envelope", "region_level", "contains_goal",
            "leader_goals"]
+
+
+#: The claims' levels and boxes are short rationals: :func:`verify.exact_rounding.near` with this denominator,
+#: rounded on the side that weakens the claim (keeps the exact checker fast).
+BAND_DEN = 10**6
 
 
 @dataclass(frozen=True)
@@ -284,15 +290,6 @@ def orientation_level(e: float) -> float:
     return 1.0 - math.cos(e)
 
 
-def short_rational(x: float, up: bool) -> Fraction:
-    """A short rational just above (``up``) or below ``x``."""
-    q = Fraction(x).limit_denominator(10**6)
-    step = Fraction(1, 10**6)
-    while (q < x) if up else (q > x):
-        q += step if up else -step
-    return q
-
-
 def certify_band(model: InternalModel, inner: float, outer: float, back_off) -> tuple:
     """Try claimed levels between the numeric worst cases, backing off until the checker accepts.
 
@@ -314,8 +311,8 @@ def certify_band(model: InternalModel, inner: float, outer: float, back_off) -> 
     """
     last = None
     for margin in back_off:
-        lo = short_rational(orientation_level(inner) * (1 + margin) + 1e-9, up=True)
-        hi = short_rational(orientation_level(outer) * (1 - margin), up=False)
+        lo = near(orientation_level(inner) * (1 + margin) + 1e-9, BAND_DEN, up=True)
+        hi = near(orientation_level(outer) * (1 - margin), BAND_DEN, up=False)
         if not 0 < lo < hi < 2:
             continue
         result = certify_claim(Claim("angle_band", model.system, AngleBandData(lo, hi, model.spec)))
@@ -359,10 +356,10 @@ def certify_envelope(model: InternalModel, rho: Fraction, back_off) -> tuple[Env
     v_poly, w_poly = (model.polynomial(x) for x in model.follower_inputs)
     for margin in back_off:
         pad = margin * max(1.0, abs(vmax), wabs)
-        bounds = {"v_max": (v_poly, short_rational(vmax + pad, True)),
-                  "v_min": (-v_poly, short_rational(-(vmin - pad), True)),
-                  "w_max": (w_poly, short_rational(wabs + pad, True)),
-                  "w_min": (-w_poly, short_rational(wabs + pad, True))}
+        bounds = {"v_max": (v_poly, near(vmax + pad, BAND_DEN, up=True)),
+                  "v_min": (-v_poly, near(-(vmin - pad), BAND_DEN, up=True)),
+                  "w_max": (w_poly, near(wabs + pad, BAND_DEN, up=True)),
+                  "w_min": (-w_poly, near(wabs + pad, BAND_DEN, up=True))}
         certs = []
         failed = ""
         for name, (p, upper) in bounds.items():
@@ -398,8 +395,8 @@ def certify_domain_band(model: InternalModel, e_required: float, back_off) -> tu
     """
     last = None
     for margin in back_off:
-        hi = short_rational(orientation_level(e_required) * (1 - margin / 10), up=False)
-        lo = short_rational(orientation_level(e_required * (1 - DOMAIN_BAND)), up=True)
+        hi = near(orientation_level(e_required) * (1 - margin / 10), BAND_DEN, up=False)
+        lo = near(orientation_level(e_required * (1 - DOMAIN_BAND)), BAND_DEN, up=True)
         if not 0 < lo < hi < 2:
             continue
         last = certify_claim(Claim("angle_band", model.system, AngleBandData(lo, hi, model.spec)))
@@ -466,13 +463,13 @@ def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required:
     if robot is not None:
         # fail fast: if even the smallest box tried needs more than the limits, no box will do
         tiny = 0.5 ** steps
-        model = make_model(OutputBox(short_rational(e_l_max * tiny, up=False),
-                                     short_rational(e_psi_max * tiny, up=False)))
+        model = make_model(OutputBox(near(e_l_max * tiny, BAND_DEN, up=False),
+                                     near(e_psi_max * tiny, BAND_DEN, up=False)))
         if not inputs_within(model, e_required, robot):
             return None
     for step in range(steps + 1):
         scale = hi if step == 0 else 0.5 * (lo + hi)
-        box = OutputBox(short_rational(e_l_max * scale, up=False), short_rational(e_psi_max * scale, up=False))
+        box = OutputBox(near(e_l_max * scale, BAND_DEN, up=False), near(e_psi_max * scale, BAND_DEN, up=False))
         if memo is not None and box in memo:
             model, scan = memo[box]  # the scan does not depend on e_required: reuse it across orientations
         else:

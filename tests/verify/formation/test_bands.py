@@ -19,10 +19,10 @@ from proofs.certificate import AngleRecast, Certificate, Claim, OriginalSystem, 
 from proofs.checker import check_certificate
 from proofs.formation_claims import AngleIntervalData, vertices
 from proofs.polynomial import Polynomial
+from verify.exact_rounding import near
 from verify.formation.bands import goal_interval
 from verify.formation.internal import OutputBox, _derived_sbc_w, sbc_internal_model
-from verify.formation.kit import DomainOptions, reference_envelope, scan_band
-from verify.formation.kit import short_rational as _short
+from verify.formation.kit import BAND_DEN, DomainOptions, reference_envelope, scan_band
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -61,7 +61,7 @@ def test_exact_claim_on_a_lopsided_toy_band():
 def sb12_model():
     three = load_config(ROOT / "examples" / "three_robots.yaml")
     o = DomainOptions()
-    box = OutputBox(Fraction(repr(o.goal_e_l)), _short(o.goal_e_psi, up=True))
+    box = OutputBox(Fraction(repr(o.goal_e_l)), near(o.goal_e_psi, BAND_DEN, up=True))
     return sbc_internal_model(three.controller("SB12"), 0.1, reference_envelope(three), box)
 
 

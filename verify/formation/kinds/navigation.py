@@ -68,11 +68,12 @@ from proofs.reach_claims import (
     reach_time_bound,
 )
 from proofs.verdict import Verdict
+from verify.exact_rounding import near
 
 from ..exact import to_fraction
 from ..geometry import pose_boxes
 from ..internal import Envelope
-from ..kit import ControllerResult, DomainOptions, Region, leader_goals, short_rational
+from ..kit import BAND_DEN, ControllerResult, DomainOptions, Region, leader_goals
 from .base import CertifyContext, KindCertifier
 from .registry import CERTIFIERS
 
@@ -187,8 +188,8 @@ def navigation_parameters(formation: Formation, ctrl: AutonNavig, envelopes: dic
         return None, "the leaders' goal poses are not certified, so their spread seen from range r2 is unknown"
     if dist >= float(radius) * math.sin(math.pi / 3) * 0.999:
         return None, f"the leaders may be {dist:.3g} m apart: seen from r2 = {float(radius):g} they do not look alike"
-    spread = Fraction(0) if dist == 0 else short_rational(math.asin(min(1.0, dist / float(radius))) + 1e-9, up=True)
-    r_max = short_rational(NAV_R_MAX_FACTOR * float(radius), up=False)
+    spread = Fraction(0) if dist == 0 else near(math.asin(min(1.0, dist / float(radius))) + 1e-9, BAND_DEN, up=True)
+    r_max = near(NAV_R_MAX_FACTOR * float(radius), BAND_DEN, up=False)
     params = NavParameters(leaders, to_fraction(ctrl.speed), None if robot.v_max is None else to_fraction(robot.v_max),
                            to_fraction(ctrl.k), None if robot.w_max is None else to_fraction(robot.w_max),
                            to_fraction(robot.d), max(speeds), "; ".join(sources), radius, r_max, spread)
@@ -271,7 +272,7 @@ def nav_reach_claim(p: NavParameters, breaks: tuple[Fraction, ...], rates: tuple
     base = NavReachData(p.speed, p.v_max, p.k, p.w_max, p.d, p.leader_speed, p.radius, p.spread, breaks, rates,
                         growths, c_b, p.r_max, Fraction(10**9))
     bound, _ = reach_time_bound(base)
-    data = dataclasses.replace(base, time=short_rational(float(bound.b) * 1.001 + 1e-6, up=True))
+    data = dataclasses.replace(base, time=near(float(bound.b) * 1.001 + 1e-6, BAND_DEN, up=True))
     trees = []
     for name, box in nav_obligation_boxes(data).items():
         tree = _build_tree(data, name, box, [MAX_LEAVES])
@@ -336,10 +337,10 @@ def certify_navigation(formation: Formation, ctrl: AutonNavig, envelopes: dict[s
     _, breaks, rates, growths, c_b = best
     last = ""
     for margin in BACK_OFF:
-        q_breaks = tuple(short_rational(x, up=False) for x in breaks)
-        q_rates = tuple(short_rational(c * (1 - margin), up=False) for c in rates)
-        q_growths = tuple(short_rational(a + margin * max(abs(a), 0.01), up=True) for a in growths)
-        q_cb = short_rational(c_b * (1 - margin), up=False)
+        q_breaks = tuple(near(x, BAND_DEN, up=False) for x in breaks)
+        q_rates = tuple(near(c * (1 - margin), BAND_DEN, up=False) for c in rates)
+        q_growths = tuple(near(a + margin * max(abs(a), 0.01), BAND_DEN, up=True) for a in growths)
+        q_cb = near(c_b * (1 - margin), BAND_DEN, up=False)
         if min(q_rates) <= 0 or q_cb <= 0 or len(set(q_breaks)) != len(q_breaks):
             continue
         cert, last = nav_reach_claim(p, q_breaks, q_rates, q_growths, q_cb)

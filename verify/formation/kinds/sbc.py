@@ -18,11 +18,13 @@ import sympy as sp
 
 from hybrid.formation import SBC, Formation
 from proofs.verdict import Verdict
+from verify.exact_rounding import near, on_grid
 
-from ..exact import grid_rational, to_fraction, to_sympy
+from ..exact import POSE_DEN, to_fraction, to_sympy
 from ..geometry import GoalSpec, PoseBox, iv_point, unit
 from ..internal import Envelope, OutputBox, sbc_internal_model, sbc_joint_model
 from ..kit import (
+    BAND_DEN,
     ControllerResult,
     DomainOptions,
     Region,
@@ -36,7 +38,6 @@ from ..kit import (
     prove_domain,
     region_level,
     required_orientation,
-    short_rational,
     validity_margin,
 )
 from .base import CertifyContext, KindCertifier
@@ -75,14 +76,14 @@ def certify_sbc(formation: Formation, ctrl: SBC, leader_env: Envelope, options: 
     if joint is not None:
         leader_ctrl, leader_res, grand_env = joint
         d_l = formation.robot(leader_ctrl.robot).d
-        lbox = OutputBox(to_fraction(leader_res.goal.e_l), short_rational(leader_res.goal.e_psi, up=True))
+        lbox = OutputBox(to_fraction(leader_res.goal.e_l), near(leader_res.goal.e_psi, BAND_DEN, up=True))
 
         def sbc_model(c, _d, _env, box, lw=None, lv=None):
             return sbc_joint_model(c, _d, leader_ctrl, d_l, grand_env, lbox, leader_res.goal.e_theta_bound, box, lw, lv)
     else:
         sbc_model = sbc_internal_model
     e_required = required_orientation(formation, options, "c1")
-    goal_box = OutputBox(to_fraction(options.goal_e_l), short_rational(options.goal_e_psi, up=True))
+    goal_box = OutputBox(to_fraction(options.goal_e_l), near(options.goal_e_psi, BAND_DEN, up=True))
     m_goal = sbc_model(ctrl, d, leader_env, goal_box, law_w, law_v)
     band = certify_goal_band(m_goal, options)
     scan_goal = band.scan
@@ -189,7 +190,7 @@ class SBCCertifier(KindCertifier):
         return {ctrl.leader: ctrl.l_d}
 
     def goal_model(self, formation: Formation, ctrl: SBC, env: Envelope, options: DomainOptions):
-        box = OutputBox(to_fraction(options.goal_e_l), short_rational(options.goal_e_psi, up=True))
+        box = OutputBox(to_fraction(options.goal_e_l), near(options.goal_e_psi, BAND_DEN, up=True))
         return sbc_internal_model(ctrl, formation.robot(ctrl.robot).d, env, box)
 
     def pose_box(self, boxes, ctrl: SBC, d: float, goal: GoalSpec) -> PoseBox | None:
@@ -216,7 +217,7 @@ class SBCCertifier(KindCertifier):
         ux, uy = sp.cos(th_l + to_sympy(ctrl.psi_d)), sp.sin(th_l + to_sympy(ctrl.psi_d))
         along = (px - lx) * ux + (py - ly) * uy
         across = ux * (py - ly) - uy * (px - lx)
-        tan_e = to_sympy(grid_rational(math.tan(region.e_psi), up=False))
+        tan_e = to_sympy(on_grid(math.tan(region.e_psi), POSE_DEN, up=False))
         out.append(("bearing_ccw", f"psi - psi^d <= {region.e_psi:.6g}", tan_e * along - across, Fraction(0), None,
                     False))
         out.append(("bearing_cw", f"psi - psi^d >= -{region.e_psi:.6g}", tan_e * along + across, Fraction(0), None,

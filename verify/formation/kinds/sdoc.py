@@ -52,11 +52,13 @@ from hybrid.formation import CircleObstacle, Formation, SDoC
 from proofs.certificate import Claim
 from proofs.formation_claims import AngleBandData, vertices
 from proofs.verdict import Verdict
+from verify.exact_rounding import near
 from verify.sos.certify import certify_claim
 
 from ..exact import arc_box, to_fraction
 from ..internal import E, Envelope, InternalModel, OutputBox, polynomial_system
 from ..kit import (
+    BAND_DEN,
     DOMAIN_BAND,
     ControllerResult,
     DomainOptions,
@@ -67,7 +69,6 @@ from ..kit import (
     orientation_domain,
     prove_domain,
     required_orientation,
-    short_rational,
     shrink_note,
     unchecked_limits_note,
     validity_margin,
@@ -231,7 +232,7 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
     geom = SDoCGeometry(psi_c, SDOC_PSI_HALF_WIDTH, beta_hw, _kappa_box(obstacle, ctrl.delta0, Fraction(0))[1],
                         obstacle.name)
     goal_l = to_fraction(options.goal_e_l)
-    goal_d = min(goal_l, short_rational(d_margin * 0.5, up=False))
+    goal_d = min(goal_l, near(d_margin * 0.5, BAND_DEN, up=False))
     l_max = options.max_e_l_fraction * validity_margin(formation, ctrl.l_d, d)
     d_max = options.max_e_l_fraction * d_margin
     certs, goals, domains, shrunk = [], [], [], []
@@ -294,7 +295,7 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
     for tag, _, rho_D, m_dom in domains:
         if rho_D == rho_common:
             continue
-        lo = short_rational(1 - math.cos(math.acos(1 - float(rho_common)) * (1 - DOMAIN_BAND)), up=True)
+        lo = near(1 - math.cos(math.acos(1 - float(rho_common)) * (1 - DOMAIN_BAND)), BAND_DEN, up=True)
         again = certify_claim(Claim("angle_band", m_dom.system, AngleBandData(lo, rho_common)))
         if again.verdict is not Verdict.CERTIFIED:
             return result(Verdict.INCONCLUSIVE, f"{tag}: the common domain level {float(rho_common):.4g} is not "

@@ -22,12 +22,14 @@ from hybrid.formation import SSC, Formation
 from proofs.certificate import Claim
 from proofs.formation_claims import AngleBoundData, vertices
 from proofs.verdict import Verdict
+from verify.exact_rounding import near
 from verify.sos.certify import certify_claim
 
 from ..exact import to_sympy
 from ..geometry import GoalSpec, PoseBox, direction_arc, iv_point, pose_boxes, unit
 from ..internal import Envelope, OutputBox, ssc_internal_model
 from ..kit import (
+    BAND_DEN,
     DOMAIN_BAND,
     ControllerResult,
     DomainOptions,
@@ -44,7 +46,6 @@ from ..kit import (
     region_level,
     required_orientation,
     scan_band,
-    short_rational,
     validity_margin,
 )
 from .base import CertifyContext, KindCertifier
@@ -128,7 +129,7 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
         arcs = ssc_parameter_arcs(formation, ctrl, mode, goals, e_l)
         if arcs is None:
             return None
-        model, D, _ = ssc_internal_model(ctrl, d, env_i, env_j, OutputBox(short_rational(e_l, up=True)), arcs[:2],
+        model, D, _ = ssc_internal_model(ctrl, d, env_i, env_j, OutputBox(near(e_l, BAND_DEN, up=True)), arcs[:2],
                                          arcs[2], law_w)
         # the time rescaling needs D > 0 on the whole box (D is multilinear: its vertices decide)
         d_min = min(D.evaluate({**dict(zip(model.parameters, v, strict=True)), "s_e": 0, "c_e": 1})
@@ -225,7 +226,7 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
 def _nonsingular(model, det, det_min):
     """``D > 0`` on the model's box, exactly: ``angle_bound`` of ``-D <= -m`` (``m`` just below its minimum)."""
     return certify_claim(Claim("angle_bound", model.system,
-                               AngleBoundData(-det, -short_rational(float(det_min) * 0.999, up=False), Fraction(1))))
+                               AngleBoundData(-det, -near(float(det_min) * 0.999, BAND_DEN, up=False), Fraction(1))))
 
 
 def ssc_point(ci: PoseBox, cj: PoseBox, l_i, l_j, side: str):
