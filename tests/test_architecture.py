@@ -75,7 +75,6 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('sim.montecarlo', ''),
         ('sim.plots', ''),
         ('sim.run_montecarlo', ''),
-        ('verify.commands.bounds', ''),
         ('verify.commands.montecarlo', ''),
         ('verify.commands.montecarlo_run', ''),
         ('verify.crosscheck.certified_regions', ''),
@@ -91,9 +90,8 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('sim.batch', ''),
     },
 }
-#: the domains <-> ssc/sdoc/navigation cycle is broken by the shared kit (issue 12 step 2)
-KNOWN_CYCLES = [["verify.formation.domains", "verify.formation.navigation", "verify.formation.sdoc",
-                 "verify.formation.ssc"]]
+#: cycles still being removed (the domains <-> ssc/sdoc/navigation one is broken by the kit and the kinds registry)
+KNOWN_CYCLES: list[list[str]] = []
 
 
 def _fixed(entries) -> None:
