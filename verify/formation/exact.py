@@ -10,7 +10,7 @@ import sympy as sp
 
 from verify.exact_rounding import outward
 
-__all__ = ["to_fraction", "to_sympy", "POSE_DEN", "arc_box"]
+__all__ = ["to_fraction", "to_sympy", "POSE_DEN", "grid_rational", "arc_box"]
 
 # Padding that covers float rounding of trigonometric values (|error| <= 2 ulp at magnitude <= 1).
 _PAD = 1e-15
@@ -30,6 +30,17 @@ def to_sympy(x: float | Fraction) -> sp.Rational:
 #: The grid (``1/POSE_DEN``) of the boxes of poses, angles' sines and cosines and bearing slopes the inclusion
 #: claims are stated on: short rationals keep the exact checker fast (:func:`verify.exact_rounding.on_grid`).
 POSE_DEN = 10**9
+
+
+def grid_rational(x: float, up: bool, grid: int = POSE_DEN) -> Fraction:
+    """The multiple of ``1/grid`` at ``ceil``/``floor`` of the *float* product ``x * grid`` (``up``: above).
+
+    Not :func:`verify.exact_rounding.on_grid`, which rounds the exact product: the float product can land on
+    the integer a float a few ulp below it rounds to (``0.598 * 10**9``), and the certificates of the pose
+    boxes stated with it (prepares, transitions, separation, the run claim) stay byte-identical. The ends it
+    rounds are themselves floats computed from the certified regions, as far from the exact values.
+    """
+    return Fraction(math.ceil(x * grid) if up else math.floor(x * grid), grid)
 
 
 def arc_box(center: float, half_width: float) -> tuple[tuple[Fraction, Fraction], tuple[Fraction, Fraction]]:

@@ -26,10 +26,9 @@ from hybrid.formation import Formation
 from hybrid.guards import measurements
 from proofs.certificate import Certificate
 from proofs.verdict import Verdict
-from verify.exact_rounding import on_grid
 from verify.inclusion import InclusionOptions, decide_inclusion
 
-from .exact import POSE_DEN, to_sympy
+from .exact import grid_rational, to_sympy
 from .kinds import CERTIFIERS, certifier_of
 from .kit import ControllerResult
 
@@ -92,7 +91,7 @@ class SymbolicPoses:
         if isinstance(centre, Fraction) and isinstance(half, Fraction):  # a free pose's exact box
             self.box.append((centre - half, centre + half))
         else:
-            self.box.append((on_grid(centre - half, POSE_DEN, up=False), on_grid(centre + half, POSE_DEN, up=True)))
+            self.box.append((grid_rational(centre - half, up=False), grid_rational(centre + half, up=True)))
         return sp.Symbol(name, real=True)
 
     def pose(self, robot: str):

@@ -18,9 +18,9 @@ import sympy as sp
 
 from hybrid.formation import SBC, Formation
 from proofs.verdict import Verdict
-from verify.exact_rounding import near, on_grid
+from verify.exact_rounding import near
 
-from ..exact import POSE_DEN, to_fraction, to_sympy
+from ..exact import grid_rational, to_fraction, to_sympy
 from ..geometry import GoalSpec, PoseBox, iv_point, unit
 from ..internal import Envelope, OutputBox, sbc_internal_model, sbc_joint_model
 from ..kit import (
@@ -217,7 +217,7 @@ class SBCCertifier(KindCertifier):
         ux, uy = sp.cos(th_l + to_sympy(ctrl.psi_d)), sp.sin(th_l + to_sympy(ctrl.psi_d))
         along = (px - lx) * ux + (py - ly) * uy
         across = ux * (py - ly) - uy * (px - lx)
-        tan_e = to_sympy(on_grid(math.tan(region.e_psi), POSE_DEN, up=False))
+        tan_e = to_sympy(grid_rational(math.tan(region.e_psi), up=False))
         out.append(("bearing_ccw", f"psi - psi^d <= {region.e_psi:.6g}", tan_e * along - across, Fraction(0), None,
                     False))
         out.append(("bearing_cw", f"psi - psi^d >= -{region.e_psi:.6g}", tan_e * along + across, Fraction(0), None,
