@@ -31,13 +31,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hybrid.formation import SBC, SSC, AutonNavig, CircleObstacle, Formation, SDoC, _toposort
+from hybrid.formation import CircleObstacle, Formation, _toposort
 from hybrid.provenance import versions
 
 from . import ekf as ekf_mod
-from .controllers import auton_navig_law, relative_geometry, sbc_law, sdoc_law, ssc_law, wrap_angle
+from .controllers import relative_geometry, wrap_angle
 from .kernel_loop import KernelLoop
-from .obstacles import nearest_obstacle, obstacle_distance
+from .kinds import SIM_KINDS, ControlContext
+from .obstacles import obstacle_distance
 from .sensors import observe_pairs
 from .supervisor import ChatterEvent, SingularityEvent, Supervisor, SupervisorOptions, SwitchEvent
 
@@ -220,7 +221,8 @@ def _controls(plan: _Plan, t, poses, active, est, opts: SupervisorOptions, repor
                 cache[p] = tuple(a[p] for a in est)  # (P, N): contiguous rows
         return cache[p]
 
-    damp = (opts.damp_below, opts.damping)
+    ctx = ControlContext(plan.formation, plan.index, plan.palette_leaders, poses, est is not None, pair,
+                         (opts.damp_below, opts.damping))
     for robot in plan.order:
         j = plan.index[robot]
         f = plan.follower_pos[robot]
@@ -231,57 +233,16 @@ def _controls(plan: _Plan, t, poses, active, est, opts: SupervisorOptions, repor
             mask = active[:, f] == c_idx
             if not mask.any():
                 continue
-            if isinstance(ctrl, SBC):
-                l, psi, _, e, vi, wi = pair(plan.index[ctrl.leader], j)
-                vc, wc, det = sbc_law(l, psi, e, vi, wi, ctrl.l_d, ctrl.psi_d, ctrl.k1, ctrl.k2, d)
-                kind = "l"
-            elif isinstance(ctrl, SSC):
-                i1, i2 = (plan.index[n] for n in ctrl.leaders)
-                l1, psi1, g1, _, v1, _ = pair(i1, j)
-                l2, psi2, g2, _, v2, _ = pair(i2, j)
-                vc, wc, det = ssc_law(l1, psi1, g1, v1, l2, psi2, g2, v2, ctrl.l_d[0], ctrl.l_d[1], ctrl.k1, d,
-                                      *damp)
-                kind = "sin(gamma_jk-gamma_ik)"
-                if report is not None:  # the bearings that define gamma are undefined at l = 0 too
-                    report.append((f, ctrl.name, "l", np.minimum(l1, l2), mask))
-            elif isinstance(ctrl, SDoC):
-                l, psi, g, _, vi, _ = pair(plan.index[ctrl.leader], j)
-                ob = plan.formation.obstacle(ctrl.obstacle)
-                th = poses[:, j, 2]
-                pts = np.stack([poses[:, j, 0] + d * np.cos(th), poses[:, j, 1] + d * np.sin(th)], axis=-1)
-                delta, th0, _ = nearest_obstacle([ob], pts)
-                vc, wc, det = sdoc_law(l, psi, g, vi, delta, wrap_angle(th0 - th), ctrl.l_d, ctrl.delta0,
-                                       ctrl.k0, ctrl.k1, d, *damp)
-                kind = "cos(gamma_0j-gamma_ij)"
-                if report is not None:
-                    report.append((f, ctrl.name, "l", l, mask))
-            elif isinstance(ctrl, AutonNavig):
-                leaders = plan.palette_leaders[robot]
-                best_r = np.full(N, np.inf)
-                best_b = np.zeros(N)
-                for i in leaders:
-                    if est is None:
-                        th = poses[:, j, 2]
-                        dx = poses[:, i, 0] - poses[:, j, 0] - d * np.cos(th)
-                        dy = poses[:, i, 1] - poses[:, j, 1] - d * np.sin(th)
-                        rng_, bear = np.hypot(dx, dy), np.arctan2(dy, dx) - th
-                    else:
-                        l, _, g, _, _, _ = pair(i, j)
-                        rng_, bear = l, g + np.pi  # the leader is seen opposite to P_j - C_i
-                    closer = rng_ < best_r
-                    best_r = np.where(closer, rng_, best_r)
-                    best_b = np.where(closer, bear, best_b)
-                vc, wc, det = auton_navig_law(best_b, ctrl.speed, ctrl.k)
-                kind = ""
-            else:  # pragma: no cover
-                raise TypeError(ctrl)
+            kind = SIM_KINDS[ctrl.kind]
+            vc, wc, dets = kind.controls(ctx, ctrl, j, d)
             if mask.all():  # the usual case: one controller for every copy
                 vj, wj = np.asarray(vc, dtype=float), np.asarray(wc, dtype=float)
             else:
                 vj = np.where(mask, vc, vj)
                 wj = np.where(mask, wc, wj)
-            if report is not None and kind:
-                report.append((f, ctrl.name, kind, det, mask))
+            if report is not None:
+                for quantity, det in zip(kind.report_quantities, dets, strict=True):
+                    report.append((f, ctrl.name, quantity, det, mask))
         if held[j]:
             vj = np.zeros(N)
             wj = np.zeros(N)

@@ -10,42 +10,18 @@ never re-checked here: run ``verify check-certificate`` on them first.
 from __future__ import annotations
 
 import json
-import math
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
-from hybrid.formation import SBC, Formation
+from hybrid.formation import Formation
 from proofs.certificate import read_certificate
 from proofs.exceptions import CertificateFormatError
 
-from .controllers import wrap_angle
-from .montecarlo import state_names
+from .montecarlo import sampled_kind, state_names
 from .regions import RegionFileError, SampleRegion, SublevelRegion, load_region
 
 __all__ = ["region_from_certificate", "regions_from_directory"]
-
-
-def _coordinates(formation: Formation, controller) -> dict[str, Callable[[np.ndarray], np.ndarray]]:
-    """Names a certificate's states may use, as functions of the sampled relative state ``x (..., 3)``.
-
-    SBC: ``l``, ``psi``, ``e_theta`` and the errors ``e_l = l^d - l``, ``e_psi = wrap(psi^d - psi)``
-    (the paper's ``e1, e2, e3`` for ``SB_13C``). SSC: ``l_<leader>``, ``e_theta``, ``e_l1``, ``e_l2``
-    (the paper's ``e1, e4, e3`` for ``S_13S_23C``).
-    """
-    if isinstance(controller, SBC):
-        l_d, psi_d = controller.l_d, controller.psi_d
-        coords = {"l": lambda x: x[..., 0], "psi": lambda x: x[..., 1], "e_theta": lambda x: x[..., 2],
-                  "e_l": lambda x: l_d - x[..., 0], "e_psi": lambda x: wrap_angle(psi_d - x[..., 1])}
-        coords.update(e1=coords["e_l"], e2=coords["e_psi"], e3=coords["e_theta"])
-    else:
-        a, b = controller.leaders
-        la, lb = controller.l_d
-        coords = {f"l_{a}": lambda x: x[..., 0], f"l_{b}": lambda x: x[..., 1], "e_theta": lambda x: x[..., 2],
-                  "e_l1": lambda x: la - x[..., 0], "e_l2": lambda x: lb - x[..., 1]}
-        coords.update(e1=coords["e_l1"], e4=coords["e_l2"], e3=coords["e_theta"])
-    return coords
 
 
 def region_from_certificate(path: str | Path, formation: Formation, controller,
@@ -53,11 +29,12 @@ def region_from_certificate(path: str | Path, formation: Formation, controller,
     """The certified region ``{V <= level}`` of a ``formcert-certificate/1`` file (kind ``roa`` or
     ``invariant``) in ``controller``'s sampled coordinates.
 
-    Each certificate state must be a name of :func:`_coordinates` (directly or via ``state_map``:
-    certificate name -> coordinate name); states that recast an angle (``sin``/``cos`` of it) are
-    evaluated from that angle. The sampling box is the bounding box of the set found by a pilot of
-    ``pilot`` points in the physical domain, widened by 10 %. The certificate is *not* re-checked
-    here: run ``verify check-certificate`` on it first.
+    Each certificate state must be a name of the kind's coordinates (:meth:`sim.kinds.SimKind.coordinates`:
+    the sampled coordinates and their errors, e.g. ``e_l``, ``e_psi`` and the paper's ``e1, e2, e3``),
+    directly or via ``state_map`` (certificate name -> coordinate name); states that recast an angle
+    (``sin``/``cos`` of it) are evaluated from that angle. The sampling box is the bounding box of the set
+    found by a pilot of ``pilot`` points in the physical domain, widened by 10 %. The certificate is *not*
+    re-checked here: run ``verify check-certificate`` on it first.
     """
     path = Path(path)
     try:
@@ -68,7 +45,8 @@ def region_from_certificate(path: str | Path, formation: Formation, controller,
     if claim.kind not in ("roa", "invariant"):
         raise RegionFileError(f"{path}: claim kind '{claim.kind}' does not define a region (need roa or invariant)")
     V, level = claim.data.V, float(claim.data.level)
-    coords = _coordinates(formation, controller)
+    kind = sampled_kind(controller)
+    coords = kind.coordinates(controller)
     recast = {a.sin_name: (np.sin, a.angle) for a in claim.system.angles}
     recast.update({a.cos_name: (np.cos, a.angle) for a in claim.system.angles})
     state_map = dict(state_map or {})
@@ -92,12 +70,8 @@ def region_from_certificate(path: str | Path, formation: Formation, controller,
         return V.evaluate_generic([values.get(v, 0.0) for v in variables], convert=float)
 
     names = state_names(controller)
-    r2 = formation.sensors.r2
-    if isinstance(controller, SBC):
-        lo = np.array([0.05, controller.psi_d - math.pi, -math.pi])
-        hi = np.array([r2, controller.psi_d + math.pi, math.pi])
-    else:
-        lo, hi = np.array([0.05, 0.05, -math.pi]), np.array([r2, r2, math.pi])
+    # the pilot's physical domain: the validity box with any separation above 0.05 (d = 0)
+    lo, hi = (np.array(b) for b in kind.validity_bounds(controller, formation.sensors.r2, 0.0))
     rng = np.random.default_rng(0)
     pts = lo + (hi - lo) * rng.random((pilot, 3))
     values = np.asarray(V_num(pts))

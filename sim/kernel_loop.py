@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .kernels import KIND_NAV, KIND_SBC, KIND_SDOC, KIND_SSC, camera, clearance, ekf_step, sample_step
+from hybrid.formation import CircleObstacle
+
+from .kernels import camera, clearance, ekf_step, sample_step
+from .kinds import SIM_KINDS, KernelTables
 
 __all__ = ["Program", "KernelLoop", "build_program", "stage_tables"]
 
@@ -37,8 +40,6 @@ class Program:
 
 def build_program(plan) -> Program:
     """The controller palettes, pairs, obstacles and limits of a :class:`sim.batch._Plan` as kernel tables."""
-    from hybrid.formation import SBC, SSC, AutonNavig, CircleObstacle, SDoC
-
     formation = plan.formation
     followers = plan.followers
     F = len(followers)
@@ -52,40 +53,12 @@ def build_program(plan) -> Program:
     n_lead = max([len(v) for v in plan.palette_leaders.values()] + [1])
     nav_lead = np.full(shape + (n_lead,), -1, dtype=np.int64)
     nav_pair = np.zeros(shape + (n_lead,), dtype=np.int64)
-    ob_names = [o.name for o in formation.obstacles]
+    tables = KernelTables(kind, lead1, lead2, pair1, pair2, obstacle, slot_l, slot_det, par, nav_lead, nav_pair)
     slots = 0
     for f, robot in enumerate(followers):
         j = plan.index[robot]
         for c, ctrl in enumerate(palettes[f]):
-            if isinstance(ctrl, SBC | SDoC):
-                i = plan.index[ctrl.leader]
-                lead1[f, c], pair1[f, c] = i, plan.pair_index[(i, j)]
-                slot_l[f, c] = slots
-                slots += 1
-                if isinstance(ctrl, SBC):
-                    kind[f, c] = KIND_SBC
-                    par[f, c, :4] = (ctrl.l_d, ctrl.psi_d, ctrl.k1, ctrl.k2)
-                else:
-                    kind[f, c] = KIND_SDOC
-                    par[f, c] = (ctrl.l_d, 0.0, ctrl.k1, ctrl.k0, ctrl.delta0)
-                    obstacle[f, c] = ob_names.index(ctrl.obstacle)
-                    slot_det[f, c] = slots
-                    slots += 1
-            elif isinstance(ctrl, SSC):
-                i1, i2 = (plan.index[n] for n in ctrl.leaders)
-                kind[f, c] = KIND_SSC
-                lead1[f, c], lead2[f, c] = i1, i2
-                pair1[f, c], pair2[f, c] = plan.pair_index[(i1, j)], plan.pair_index[(i2, j)]
-                par[f, c, :3] = (ctrl.l_d[0], ctrl.l_d[1], ctrl.k1)
-                slot_l[f, c], slot_det[f, c] = slots, slots + 1
-                slots += 2
-            elif isinstance(ctrl, AutonNavig):
-                kind[f, c] = KIND_NAV
-                par[f, c, :2] = (ctrl.speed, ctrl.k)
-                for m, i in enumerate(plan.palette_leaders[robot]):
-                    nav_lead[f, c, m], nav_pair[f, c, m] = i, plan.pair_index[(i, j)]
-            else:  # pragma: no cover - the model has only these kinds
-                raise TypeError(ctrl)
+            slots = SIM_KINDS[ctrl.kind].kernel_row(ctrl, tables, f, c, j, plan, slots)
     obs = formation.obstacles
     ob_kind = np.array([0 if isinstance(o, CircleObstacle) else 1 for o in obs], dtype=np.int64)
     ob_circle = np.array([[*o.center, o.radius] if isinstance(o, CircleObstacle) else [0.0, 0.0, 0.0]
@@ -123,10 +96,6 @@ def stage_tables(plan, references, times, substeps: int, h: float):
     return ref, held
 
 
-_REPORT_KINDS = {KIND_SBC: ("l",), KIND_SSC: ("l", "sin(gamma_jk-gamma_ik)"),
-                 KIND_SDOC: ("l", "cos(gamma_0j-gamma_ij)"), KIND_NAV: ()}
-
-
 class KernelLoop:
     """The per-simulation state of the kernels: tables, per-copy options, heading cosines ``C, S`` (R, N)."""
 
@@ -160,7 +129,7 @@ class KernelLoop:
                 continue
             f = plan.follower_pos[robot]
             for c, ctrl in enumerate(prog.palettes[f]):
-                for m, kind_name in enumerate(_REPORT_KINDS[int(prog.kind[f, c])]):
+                for m, kind_name in enumerate(SIM_KINDS[ctrl.kind].report_quantities):
                     slot = prog.slot_l[f, c] if m == 0 else prog.slot_det[f, c]
                     self.items.append((f, ctrl.name, kind_name, int(slot), c))
         self._no_est, self._no_X = np.zeros((4, 1, 1)), np.zeros((5, 1, 1))

@@ -39,9 +39,6 @@ _jit = nb.njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
 # reference count of every array argument on return (an atomic operation each), which cost more than the
 # helper's arithmetic (numba's inliner takes at most ~30 arguments, hence the packed tables)
 _inline = nb.njit(cache=True, nogil=True, fastmath=False, error_model="numpy", inline="always")
-# helpers called per copy and stage: inlined into the loops (a call with array arguments costs more than
-# the helper's arithmetic: every array argument is reference-counted on the way in and out)
-_inline = nb.njit(cache=True, nogil=True, fastmath=False, error_model="numpy", inline="always")
 
 _TWO_PI = 2.0 * math.pi
 _INV_TWO_PI = 1.0 / _TWO_PI
@@ -386,6 +383,20 @@ def _pair_true(st, i, j, dj):
 
 
 @_inline
+def _pair_est(est, X_est, p, n):
+    """Estimated ``(l, cos gamma, sin gamma)`` of pair ``p`` for copy ``n``: the direction cosines of
+    ``P_j - C_i = -X_est[:2]`` when ``l > 0``, else those of the estimated ``gamma``."""
+    l = est[0, p, n]
+    if l > 0:
+        cg = -X_est[0, p, n] / l
+        sg = -X_est[1, p, n] / l
+    else:
+        cg = math.cos(est[2, p, n])
+        sg = math.sin(est[2, p, n])
+    return l, cg, sg
+
+
+@_inline
 def _controls(n, st, vref, wref, held, active, use_est, est, X_est, out, dets, order, itab, par, nav, ob_i,
               ob_f, ob_verts, rob, ref, damp):
     """Controls of every robot of copy ``n`` into ``out`` (2, R) = (v, w); ``dets`` (slots,) when not None.
@@ -414,14 +425,8 @@ def _controls(n, st, vref, wref, held, active, use_est, est, X_est, out, dets, o
             i = itab[f, c, 1]
             if use_est:
                 p = itab[f, c, 3]
-                l = est[0, p, n]
+                l, cg, sg = _pair_est(est, X_est, p, n)
                 psi = est[1, p, n]
-                if l > 0:
-                    cg = -X_est[0, p, n] / l
-                    sg = -X_est[1, p, n] / l
-                else:
-                    cg = math.cos(est[2, p, n])
-                    sg = math.sin(est[2, p, n])
                 ce = math.cos(est[3, p, n])
                 se = math.sin(est[3, p, n])
                 vi = X_est[3, p, n]
@@ -459,20 +464,8 @@ def _controls(n, st, vref, wref, held, active, use_est, est, X_est, out, dets, o
             if use_est:
                 p1 = itab[f, c, 3]
                 p2 = itab[f, c, 4]
-                l1 = est[0, p1, n]
-                l2 = est[0, p2, n]
-                if l1 > 0:
-                    cg1 = -X_est[0, p1, n] / l1
-                    sg1 = -X_est[1, p1, n] / l1
-                else:
-                    cg1 = math.cos(est[2, p1, n])
-                    sg1 = math.sin(est[2, p1, n])
-                if l2 > 0:
-                    cg2 = -X_est[0, p2, n] / l2
-                    sg2 = -X_est[1, p2, n] / l2
-                else:
-                    cg2 = math.cos(est[2, p2, n])
-                    sg2 = math.sin(est[2, p2, n])
+                l1, cg1, sg1 = _pair_est(est, X_est, p1, n)
+                l2, cg2, sg2 = _pair_est(est, X_est, p2, n)
                 cpsi1 = math.cos(est[1, p1, n])
                 cpsi2 = math.cos(est[1, p2, n])
                 v1 = X_est[3, p1, n]

@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 
-from hybrid.formation import SBC, SSC, AutonNavig, Formation, SDoC
+from hybrid.formation import Formation
 
 from .batch import SimulationResult
-from .controllers import relative_geometry, wrap_angle
-from .obstacles import nearest_obstacle
+from .controllers import wrap_angle
+from .kinds import SIM_KINDS
 
 __all__ = ["controller_outputs", "final_outputs", "hold_recovery", "estimation_errors", "summary"]
 
@@ -27,24 +27,7 @@ def controller_outputs(result: SimulationResult, formation: Formation, name: str
     j = result.robot_index(ctrl.robot)
     d = formation.robot(ctrl.robot).d
     poses = result.poses
-    out: dict[str, np.ndarray] = {}
-    if isinstance(ctrl, SBC):
-        l, psi, _, _ = relative_geometry(poses[:, :, result.robot_index(ctrl.leader)], poses[:, :, j], d)
-        out.update(l=l, psi=psi, l_d=ctrl.l_d, psi_d=ctrl.psi_d)
-    elif isinstance(ctrl, SSC):
-        for leader, l_d in zip(ctrl.leaders, ctrl.l_d, strict=True):
-            l, _, _, _ = relative_geometry(poses[:, :, result.robot_index(leader)], poses[:, :, j], d)
-            out[f"l_{leader}"] = l
-            out[f"l_{leader}_d"] = l_d
-    elif isinstance(ctrl, SDoC):
-        l, _, _, _ = relative_geometry(poses[:, :, result.robot_index(ctrl.leader)], poses[:, :, j], d)
-        th = poses[:, :, j, 2]
-        pts = np.stack([poses[:, :, j, 0] + d * np.cos(th), poses[:, :, j, 1] + d * np.sin(th)], axis=-1)
-        delta, _, _ = nearest_obstacle([formation.obstacle(ctrl.obstacle)], pts)
-        out.update(l=l, delta=delta, l_d=ctrl.l_d, delta_d=ctrl.delta0)
-    elif isinstance(ctrl, AutonNavig):
-        pass
-    return out
+    return SIM_KINDS[ctrl.kind].outputs(ctrl, formation, poses, result.robot_index, j, d)
 
 
 def final_outputs(result: SimulationResult, formation: Formation, copy: int = 0) -> dict[str, dict]:
@@ -75,8 +58,9 @@ def final_outputs(result: SimulationResult, formation: Formation, copy: int = 0)
 
 def hold_recovery(result: SimulationResult, formation: Formation, copy: int = 0, tol_l: float = 0.05,
                   tol_psi: float = math.radians(5.0)) -> list[dict]:
-    """Per hold: peak output error, and the time from the hold's end until the held robot's SBC
-    outputs are back within ``tol_l`` / ``tol_psi`` for good (None if never)."""
+    """Per hold: peak output error, and the time from the hold's end until the held robot's separation and
+    bearing (controllers with a bearing output: SBC) are back within ``tol_l`` / ``tol_psi`` for good
+    (None if never)."""
     out = []
     times = result.times
     for hold in formation.simulation.disturbances:
@@ -89,10 +73,10 @@ def hold_recovery(result: SimulationResult, formation: Formation, copy: int = 0,
         cname = result.palettes[f][int(result.active[min(start_k, len(times) - 1), copy, f])]
         ctrl = formation.controller(cname)
         entry = {"robot": hold.robot, "start": hold.start, "duration": hold.duration, "controller": cname}
-        if isinstance(ctrl, SBC):
-            outs = controller_outputs(result, formation, cname)
-            el = np.abs(outs["l"][:, copy] - ctrl.l_d)
-            ep = np.abs(wrap_angle(outs["psi"][:, copy] - ctrl.psi_d))
+        outs = controller_outputs(result, formation, cname)
+        errors = SIM_KINDS[ctrl.kind].recovery_errors(ctrl, outs)
+        if errors is not None:
+            el, ep = (e[:, copy] for e in errors)
             ok = (el < tol_l) & (ep < tol_psi)
             entry["separation_before"] = float(outs["l"][max(start_k - 1, 0), copy])
             entry["peak_separation_error"] = float(el[start_k:].max()) if start_k < len(el) else 0.0

@@ -39,27 +39,39 @@ import numpy as np
 import sympy as sp
 
 from hybrid.errors import InputError
-from hybrid.formation import SBC, SSC, Formation, Reference, T, ssc_point
+from hybrid.formation import Formation, Reference, T
 
 from .batch import SimulationOptions, ekf_pairs, simulate
-from .controllers import relative_geometry, wrap_angle
+from .controllers import wrap_angle
 from .ekf import EKFOptions
+from .kinds import SIM_KINDS, SimKind, sampled_kinds
 from .regions import BoxRegion, SampleRegion
 from .supervisor import SupervisorOptions
 
 __all__ = ["MonteCarloOptions", "ReferenceInputs", "ControllerSetup", "ChunkSpec", "ChunkPayload", "ChunkSimulation",
-           "ChunkRuns", "montecarlo_chunk", "auto_chunk_size", "state_names", "equilibrium_heading_range",
-           "default_region", "validity_box", "outer_region", "montecarlo_controllers", "place_initial_states",
-           "relative_state", "with_reference", "reproduce_alarm"]
+           "ChunkRuns", "montecarlo_chunk", "auto_chunk_size", "sampled_kind", "state_names",
+           "equilibrium_heading_range", "default_region", "validity_box", "outer_region", "montecarlo_controllers",
+           "place_initial_states", "relative_state", "with_reference", "reproduce_alarm"]
+
+
+def sampled_kind(controller) -> SimKind:
+    """The simulator facet of ``controller``'s kind, which must have a Monte Carlo region.
+
+    Raises
+    ------
+    InputError
+        If the kind has none (SDoC, AutonNavig).
+    """
+    kind = SIM_KINDS.get(controller.kind)
+    if kind is None or not kind.samples:
+        raise InputError(f"controller '{controller.name}' ({controller.kind}) has no Monte Carlo region "
+                         f"({'/'.join(sampled_kinds())} only)")
+    return kind
 
 
 def state_names(controller) -> tuple[str, ...]:
     """Names of the relative-state coordinates sampled for ``controller``."""
-    if isinstance(controller, SBC):
-        return ("l", "psi", "e_theta")
-    if isinstance(controller, SSC):
-        return (f"l_{controller.leaders[0]}", f"l_{controller.leaders[1]}", "e_theta")
-    raise InputError(f"controller '{controller.name}' ({controller.kind}) has no Monte Carlo region (SBC/SSC only)")
+    return sampled_kind(controller).state_names(controller)
 
 
 def equilibrium_heading_range(formation: Formation, controller, duration: float = 20.0) -> tuple[float, float]:
@@ -68,8 +80,7 @@ def equilibrium_heading_range(formation: Formation, controller, duration: float 
     The orientation error is the internal dynamics (14); it settles at zero only on straight lines
     (on the circle of Fig. 8 it settles near 30 deg), so a box about the goal must be centred there.
     """
-    goal = np.array([[controller.l_d, controller.psi_d, 0.0]]) if isinstance(controller, SBC) else \
-        np.array([[controller.l_d[0], controller.l_d[1], 0.0]])
+    goal = np.array([sampled_kind(controller).goal_state(controller)])
     poses0, _ = place_initial_states(formation, controller, goal)
     names = [r.name for r in formation.robots]
     d = formation.robot(controller.robot).d
@@ -94,13 +105,8 @@ def default_region(formation: Formation, controller, half_l: float = 0.25,
     within ``half_angle`` of its range along the ideal closed loop at the goal
     (:func:`equilibrium_heading_range`)."""
     names = state_names(controller)
-    e_lo, e_hi = equilibrium_heading_range(formation, controller)
-    if isinstance(controller, SBC):
-        lo = (max(controller.l_d - half_l, 0.05), controller.psi_d - half_angle, e_lo - half_angle)
-        hi = (controller.l_d + half_l, controller.psi_d + half_angle, e_hi + half_angle)
-    else:
-        lo = (max(controller.l_d[0] - half_l, 0.05), max(controller.l_d[1] - half_l, 0.05), e_lo - half_angle)
-        hi = (controller.l_d[0] + half_l, controller.l_d[1] + half_l, e_hi + half_angle)
+    e_range = equilibrium_heading_range(formation, controller)
+    lo, hi = sampled_kind(controller).default_bounds(controller, e_range, half_l, half_angle)
     return BoxRegion(names, lo, hi, False, "default box")
 
 
@@ -227,25 +233,7 @@ def place_initial_states(formation: Formation, controller, states: np.ndarray,
     n = len(states)
     poses = np.repeat(_shape_poses(formation)[None], n, axis=0) if base is None else np.array(base, dtype=float)
     valid = np.ones(n, dtype=bool)
-    if isinstance(controller, SBC):
-        i = names.index(controller.leader)
-        leader = poses[:, i]
-        l, psi, e = states[:, 0], states[:, 1], states[:, 2]
-        th_j = leader[:, 2] - e
-        px = leader[:, 0] + l * np.cos(leader[:, 2] + psi)
-        py = leader[:, 1] + l * np.sin(leader[:, 2] + psi)
-    else:
-        i1, i2 = (names.index(n_) for n_ in controller.leaders)
-        th_j = poses[:, i1, 2] - states[:, 2]
-        px = np.empty(n)
-        py = np.empty(n)
-        for k in range(n):  # placement only (once per run, not per step)
-            p = ssc_point(tuple(poses[k, i1, :2]), tuple(poses[k, i2, :2]), (states[k, 0], states[k, 1]),
-                          controller.side)
-            if p is None:
-                valid[k] = False
-                p = (poses[k, j, 0] + d, poses[k, j, 1])
-            px[k], py[k] = p
+    th_j, px, py = sampled_kind(controller).place(controller, poses, states, names, j, d, valid)
     poses[:, j, 0] = px - d * np.cos(th_j)
     poses[:, j, 1] = py - d * np.sin(th_j)
     poses[:, j, 2] = th_j
@@ -254,15 +242,7 @@ def place_initial_states(formation: Formation, controller, states: np.ndarray,
 
 def relative_state(controller, poses: np.ndarray, names: Sequence[str], d: float) -> np.ndarray:
     """The sampled coordinates of ``controller``'s robot from poses (..., R, 3), shape (..., 3)."""
-    j = names.index(controller.robot)
-    if isinstance(controller, SBC):
-        i = names.index(controller.leader)
-        l, psi, _, e = relative_geometry(poses[..., i, :], poses[..., j, :], d)
-        return np.stack([l, psi, e], axis=-1)
-    i1, i2 = (names.index(n_) for n_ in controller.leaders)
-    l1, _, _, e = relative_geometry(poses[..., i1, :], poses[..., j, :], d)
-    l2, _, _, _ = relative_geometry(poses[..., i2, :], poses[..., j, :], d)
-    return np.stack([l1, l2, e], axis=-1)
+    return sampled_kind(controller).relative_state(controller, poses, names, names.index(controller.robot), d)
 
 
 def _unwrap_near(x: np.ndarray, region_center: np.ndarray, angular: Sequence[bool]) -> np.ndarray:
@@ -283,15 +263,7 @@ def _fixed_assignment(formation: Formation, controller) -> tuple[tuple[str, str]
 
 
 def _goal(controller, opts: MonteCarloOptions):
-    if isinstance(controller, SBC):
-        def goal(x):
-            return (np.abs(x[:, 0] - controller.l_d) < opts.tol_l) & \
-                (np.abs(wrap_angle(x[:, 1] - controller.psi_d)) < opts.tol_psi)
-    else:
-        def goal(x):
-            return (np.abs(x[:, 0] - controller.l_d[0]) < opts.tol_l) & \
-                (np.abs(x[:, 1] - controller.l_d[1]) < opts.tol_l)
-    return goal
+    return sampled_kind(controller).goal_test(controller, opts.tol_l, opts.tol_psi)
 
 
 def _tolerant_goal(goal: BoxRegion, opts: MonteCarloOptions) -> BoxRegion:
@@ -576,13 +548,8 @@ def validity_box(formation: Formation, controller) -> BoxRegion:
     Uniform samples in it estimate the volume of the empirical basin without a cap (the conservatism
     ratio of a certified domain is that volume over the domain's).
     """
-    r2 = formation.sensors.r2
-    d = formation.robot(controller.robot).d
-    if isinstance(controller, SBC):
-        lo = (max(d, 0.05), controller.psi_d - math.pi, -math.pi)
-        hi = (r2, controller.psi_d + math.pi, math.pi)
-    else:
-        lo, hi = (0.05, 0.05, -math.pi), (r2, r2, math.pi)
+    lo, hi = sampled_kind(controller).validity_bounds(controller, formation.sensors.r2,
+                                                      formation.robot(controller.robot).d)
     return BoxRegion(state_names(controller), lo, hi, False, "validity box")
 
 
@@ -592,7 +559,7 @@ def outer_region(formation: Formation, controller, region: SampleRegion, opts: M
         return validity_box(formation, controller)
     if opts.outer == "scaled":
         lo, hi = region.bounding_box()
-        floor = [0.05, -np.inf, -math.pi] if isinstance(controller, SBC) else [0.05, 0.05, -math.pi]
+        floor = sampled_kind(controller).outer_floor(controller)
         ceiling = [formation.sensors.r2, np.inf, math.pi]
         return BoxRegion(region.names, tuple(lo), tuple(hi)).scaled(opts.outer_factor, floor, ceiling)
     raise InputError(f"outer '{opts.outer}': expected 'scaled' or 'validity'")
@@ -608,12 +575,13 @@ def montecarlo_controllers(formation: Formation, opts: MonteCarloOptions,
         If a requested controller is not an SBC/SSC controller, or a region's variables are not the
         controller's :func:`state_names`.
     """
-    selected = [c for c in formation.controllers if isinstance(c, SBC | SSC)]
+    selected = [c for c in formation.controllers if c.kind in sampled_kinds()]
     if opts.controllers:
         known = {c.name for c in selected}
         for name in opts.controllers:
             if name not in known:
-                raise InputError(f"controller '{name}': not an SBC/SSC controller of {formation.name}")
+                raise InputError(f"controller '{name}': not an {'/'.join(sampled_kinds())} controller of "
+                                 f"{formation.name}")
         selected = [c for c in selected if c.name in opts.controllers]
     for name, region in (regions or {}).items():
         ctrl = next((c for c in selected if c.name == name), None)

@@ -18,6 +18,7 @@ import numpy as np
 from hybrid.formation import CircleObstacle, Formation
 
 from .batch import SimulationResult
+from .kinds import sim_kind
 from .metrics import controller_outputs
 
 __all__ = ["plot_simulation", "plot_montecarlo", "save_figure", "simulation_figure", "montecarlo_figure",
@@ -158,9 +159,9 @@ def simulation_figure(result: SimulationResult, formation: Formation, copy: int 
     # -- separations [m] and bearings [deg] of the controller in use --------------------------------
     ax_l, ax_p = axes[0, 2], axes[1, 0]
     l_data, n_line = [], 0
-    sbc_desired = [math.degrees(formation.controller(c).psi_d) for pal in result.palettes for c in pal
-                   if formation.controller(c).kind == "SBC"]
-    window = _window(*sbc_desired)  # one window for every bearing on the axis
+    bearings_desired = [math.degrees(b) for pal in result.palettes for c in pal
+                        for b in sim_kind(formation.controller(c)).bearing_set_points(formation.controller(c))]
+    window = _window(*bearings_desired)  # one window for every bearing on the axis
     for f in range(len(result.followers)):
         active = result.active[:, copy, f]
         for c_idx, cname in enumerate(result.palettes[f]):

@@ -24,9 +24,10 @@ import numpy as np
 from hybrid.formation import Formation
 
 from .batch import SimulationOptions, simulate
+from .kinds import SIM_KINDS
 
 __all__ = ["GoalTarget", "RunMonteCarloOptions", "RunMonteCarloResult", "sample_initial_set", "run_campaign",
-           "goal_checks"]
+           "goal_checks", "goal_target"]
 
 
 @dataclass(frozen=True)
@@ -35,7 +36,7 @@ class GoalTarget:
 
     robot: str
     controller: str
-    kind: str  # "SBC" or "SSC"
+    kind: str  # the controller's kind ("SBC", "SSC")
     leaders: tuple[str, ...]
     l_d: tuple[float, ...]
     e_l: float
@@ -69,6 +70,23 @@ def _wrap(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
+def goal_target(robot: str, ctrl, e_l: float, e_psi: float, e_theta: float) -> GoalTarget | None:
+    """``ctrl``'s certified goal (half-widths ``e_l``, ``e_psi``, ``e_theta`` [rad]) as a :class:`GoalTarget`;
+    None for a kind without a Monte Carlo region.
+
+    The first coordinates of a kind's sampled state are its separations from its leaders, in order
+    (:meth:`sim.kinds.SimKind.goal_state`); a kind with a bearing set point has its bearing checked too.
+    """
+    kind = SIM_KINDS.get(ctrl.kind)
+    if kind is None or not kind.samples:
+        return None
+    l_d = tuple(kind.goal_state(ctrl)[: len(ctrl.leaders)])
+    bearings = kind.bearing_set_points(ctrl)
+    bearing = (bearings[0], e_psi) if bearings else (0.0, math.pi)
+    return GoalTarget(robot, ctrl.name, ctrl.kind, tuple(ctrl.leaders), l_d, e_l, e_theta, *bearing,
+                      side=getattr(ctrl, "side", None))
+
+
 def sample_initial_set(formation: Formation, n: int, rng: np.random.Generator) -> np.ndarray:
     """``(n, R, 3)`` poses drawn uniformly in every robot's initial box (world frame)."""
     out = np.empty((n, len(formation.robots), 3))
@@ -96,7 +114,7 @@ def goal_checks(formation: Formation, poses: np.ndarray, targets: tuple[GoalTarg
             in_goal &= np.abs(dist - ld) <= t.e_l
         e = _wrap(poses[:, lead[0], 2] - poses[:, k, 2])
         in_goal &= np.abs(e) <= t.e_theta
-        if t.kind == "SBC":
+        if t.e_psi < math.pi:  # a bounded bearing (SBC); |wrap(psi - psi_d)| <= pi holds anyway
             j = lead[0]
             psi = np.arctan2(py - poses[:, j, 1], px - poses[:, j, 0]) - poses[:, j, 2]
             in_goal &= np.abs(_wrap(psi - t.psi_d)) <= t.e_psi

@@ -77,6 +77,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
+    from sim.kinds import sampled_kinds  # here, not at the top: importing sim loads numba (CLI start-up)
+
     formation = load(args.config)
     if getattr(args, "run", False):
         from verify.commands.montecarlo_run import run_whole
@@ -88,10 +90,11 @@ def run(args) -> int:
         raise MonteCarloInputError(f"-n {args.runs}: need at least 2 runs per controller")
     if args.seed < 0:
         raise MonteCarloInputError(f"--seed {args.seed}: must be a non-negative integer")
-    palette = {c.name for c in formation.controllers if c.kind in ("SBC", "SSC")}
+    palette = {c.name for c in formation.controllers if c.kind in sampled_kinds()}
     for name in args.controller:
         if name not in palette:
-            raise MonteCarloInputError(f"--controller {name}: not an SBC/SSC controller of {formation.name}")
+            raise MonteCarloInputError(f"--controller {name}: not an {'/'.join(sampled_kinds())} controller of "
+                                       f"{formation.name}")
     certified_mode = not (args.certificates or args.default_regions)
     duration = args.duration if args.duration is not None else (30.0 if certified_mode else 20.0)
     if not (duration > 0 and math.isfinite(duration)):
@@ -107,6 +110,7 @@ def run(args) -> int:
 
 def _run(args, formation, start, progress, certified_mode: bool, duration: float) -> int:
     from sim.certificate_regions import regions_from_directory
+    from sim.kinds import sampled_kinds
     from sim.montecarlo import MonteCarloOptions
     from verify.crosscheck.certified_regions import certified_campaign, certify_in_process, load_composition
     from verify.crosscheck.montecarlo import run_montecarlo
@@ -134,7 +138,7 @@ def _run(args, formation, start, progress, certified_mode: bool, duration: float
                                 outer=args.outer or ("validity" if certified_mode else "scaled"),
                                 progress=not args.no_progress)
     began = time.perf_counter()
-    names = [c.name for c in formation.controllers if c.kind in ("SBC", "SSC")
+    names = [c.name for c in formation.controllers if c.kind in sampled_kinds()
              and (not args.controller or c.name in args.controller)]
     progress(f"Monte Carlo: {args.runs} runs per controller for {', '.join(names)} (chunks of {args.chunk_size})")
     with executor_from_args(args) as executor:

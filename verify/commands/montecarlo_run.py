@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 from hybrid.errors import InputError
-from hybrid.formation import SSC, Formation
+from hybrid.formation import Formation
 
 __all__ = ["run_whole", "targets_from_report"]
 
@@ -25,22 +25,19 @@ class RunMonteCarloInputError(InputError):
 
 def targets_from_report(formation: Formation, data: dict):
     """The desired mode's followers' certified goals from a ``check-composition --json`` report."""
-    from sim.run_montecarlo import GoalTarget
+    from sim.run_montecarlo import goal_target
 
     by_name = {c["name"]: c for c in data.get("controllers", [])}
     targets = []
     for robot, cname in formation.mode(formation.desired_mode).assignment:
-        ctrl = formation.controller(cname)
         entry = by_name.get(cname)
-        if ctrl.kind not in ("SBC", "SSC") or entry is None or entry.get("goal") is None:
+        if entry is None or entry.get("goal") is None:
             continue
         g = entry["goal"]
-        if isinstance(ctrl, SSC):
-            targets.append(GoalTarget(robot, cname, "SSC", ctrl.leaders, ctrl.l_d, g["e_l"],
-                                      math.radians(g["e_theta_deg"]), side=ctrl.side))
-        else:
-            targets.append(GoalTarget(robot, cname, "SBC", (ctrl.leader,), (ctrl.l_d,), g["e_l"],
-                                      math.radians(g["e_theta_deg"]), ctrl.psi_d, math.radians(g["e_psi_deg"])))
+        target = goal_target(robot, formation.controller(cname), g["e_l"], math.radians(g.get("e_psi_deg", 180.0)),
+                             math.radians(g["e_theta_deg"]))
+        if target is not None:
+            targets.append(target)
     return tuple(targets)
 
 

@@ -29,8 +29,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from hybrid.errors import InputError
-from hybrid.formation import SBC, SSC, Formation
-from sim.montecarlo import ControllerSetup, ReferenceInputs, state_names
+from hybrid.formation import Formation
+from sim.kinds import sampled_kinds
+from sim.montecarlo import ControllerSetup, ReferenceInputs, sampled_kind, state_names
 from sim.regions import BoxRegion
 from verify.formation.domains import certify_controllers
 
@@ -157,15 +158,7 @@ def certify_in_process(formation: Formation, progress: Callable[[str], None] | N
 
 def _box(formation: Formation, ctrl, half: tuple[float, float, float], certified: bool, source: str) -> BoxRegion:
     e_l, e_psi, e_theta = half
-    e_theta = min(e_theta, math.pi)
-    if isinstance(ctrl, SBC):
-        lo = (max(ctrl.l_d - e_l, 0.0), ctrl.psi_d - e_psi, -e_theta)
-        hi = (ctrl.l_d + e_l, ctrl.psi_d + e_psi, e_theta)
-    elif isinstance(ctrl, SSC):
-        lo = (max(ctrl.l_d[0] - e_l, 0.0), max(ctrl.l_d[1] - e_l, 0.0), -e_theta)
-        hi = (ctrl.l_d[0] + e_l, ctrl.l_d[1] + e_l, e_theta)
-    else:
-        raise InputError(f"controller '{ctrl.name}' ({ctrl.kind}) has no Monte Carlo region (SBC/SSC only)")
+    lo, hi = sampled_kind(ctrl).goal_box(ctrl, (e_l, e_psi, min(e_theta, math.pi)))
     return BoxRegion(state_names(ctrl), lo, hi, certified, source)
 
 
@@ -240,7 +233,7 @@ def certified_campaign(formation: Formation, certified: dict[str, CertifiedSets]
     setups: dict[str, ControllerSetup] = {}
     notes: list[str] = []
     for ctrl in formation.controllers:
-        if not isinstance(ctrl, SBC | SSC):
+        if ctrl.kind not in sampled_kinds():
             continue
         sets = certified.get(ctrl.name)
         if sets is None or not sets.certified:
