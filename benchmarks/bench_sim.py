@@ -37,6 +37,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import sim.batch as batch_mod  # noqa: E402
+import sim.block_loops as blocks_mod  # noqa: E402
+import sim.kinds.sdoc as sdoc_mod  # noqa: E402
 from hybrid.config import load_config  # noqa: E402
 from sim.batch import SimulationOptions, initial_poses, simulate  # noqa: E402
 from sim.supervisor import Supervisor  # noqa: E402
@@ -104,9 +106,9 @@ def _census(formation, n=2000):
 
     rng = np.random.default_rng(0)
     X, P = rng.standard_normal((5, n)), np.abs(rng.standard_normal((15, n)))
-    saved = ekf_mod.np, batch_mod.np
+    saved = ekf_mod.np, blocks_mod.np
     try:
-        ekf_mod.np = batch_mod.np = Counting("np")
+        ekf_mod.np = blocks_mod.np = Counting("np")
         ekf_mod.ComponentWork(n).step(X, P, rng.random(n), rng.random(n), 0.1, 1 / 30, np.full(5, 1e-4),
                                       rng.random(n) + 1, rng.random(n), np.ones(n, bool), 1e-4, 1e-4,
                                       outputs=np.empty((4, n)), totals=np.empty(n))
@@ -115,11 +117,11 @@ def _census(formation, n=2000):
         poses = initial_poses(formation, n)
         trig = (np.cos(poses[..., 2]), np.sin(poses[..., 2]))
         vw = np.full((n, plan.R), 0.1)
-        batch_mod._HeldRK4(plan.R, n)(plan, 0.0, poses, 1 / (30 * formation.simulation.substeps),
+        blocks_mod.HeldRK4(plan.R, n)(plan, 0.0, poses, 1 / (30 * formation.simulation.substeps),
                                       formation.simulation.substeps, vw, vw, trig)
         rk4_ops = counts["elements"] / n
     finally:
-        ekf_mod.np, batch_mod.np = saved
+        ekf_mod.np, blocks_mod.np = saved
     return ekf_ops, rk4_ops
 
 
@@ -154,9 +156,9 @@ class _PhaseProfiler:
         b = batch_mod
         self.wrap(b, "observe_pairs", "sensor model (camera, its random draws)")
         self.wrap(b, "_obstacle_clearance", "obstacle distances (guards)")
-        self.wrap(b, "nearest_obstacle", "obstacle distance and tangent (SDoC)")
-        self.wrap(b._ThreadedBank, "step", "EKF predict + update + outputs")
-        self.wrap(b._HeldRK4, "__call__", "RK4 stages (held controls)")
+        self.wrap(sdoc_mod, "nearest_obstacle", "obstacle distance and tangent (SDoC)")
+        self.wrap(blocks_mod.ThreadedBank, "step", "EKF predict + update + outputs")
+        self.wrap(blocks_mod.HeldRK4, "__call__", "RK4 stages (held controls)")
         self.wrap(b, "_integrate", "RK4 stages (true-state loop)")
         self.wrap(b, "_controls", "controllers")
         self.wrap(Supervisor, "select", "supervisor guards")

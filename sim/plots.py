@@ -10,19 +10,21 @@ mode of the config, visited or not; a hold is shaded and named only when the con
 
 from __future__ import annotations
 
+import io
 import math
 from pathlib import Path
 
 import numpy as np
 
+from hybrid.errors import InputError
 from hybrid.formation import CircleObstacle, Formation
 
 from .batch import SimulationResult
 from .kinds import sim_kind
 from .metrics import controller_outputs
 
-__all__ = ["plot_simulation", "plot_montecarlo", "save_figure", "simulation_figure", "montecarlo_figure",
-           "wrap_degrees", "PALETTE"]
+__all__ = ["plot_simulation", "plot_montecarlo", "save_figure", "figure_bytes", "simulation_figure",
+           "montecarlo_figure", "wrap_degrees", "PALETTE"]
 
 #: Okabe & Ito's colour-blind-safe palette
 PALETTE = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000")
@@ -38,15 +40,24 @@ def _pyplot():
     return plt
 
 
+def _figure_format(path: str | Path) -> str:
+    fmt = Path(path).suffix.lower().lstrip(".")
+    if fmt not in {"png", "svg"}:
+        raise InputError(f"{path}: plot file must end in .png or .svg")
+    return fmt
+
+
 def save_figure(fig, path: str | Path) -> None:
     """Save as PNG or SVG according to the suffix."""
-    path = Path(path)
-    fmt = path.suffix.lower().lstrip(".")
-    if fmt not in {"png", "svg"}:
-        from hybrid.errors import InputError
+    fig.savefig(Path(path), format=_figure_format(path), dpi=120, bbox_inches="tight")
 
-        raise InputError(f"{path}: plot file must end in .png or .svg")
-    fig.savefig(path, format=fmt, dpi=120, bbox_inches="tight")
+
+def figure_bytes(fig, path: str | Path) -> bytes:
+    """The file :func:`save_figure` would write to ``path`` (PNG or SVG by its suffix), as bytes: for a
+    caller that writes it atomically."""
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format=_figure_format(path), dpi=120, bbox_inches="tight")
+    return buffer.getvalue()
 
 
 def wrap_degrees(values_deg: np.ndarray, centre_deg: float | tuple[float, float]) -> np.ndarray:
