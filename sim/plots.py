@@ -24,7 +24,7 @@ from .kinds import sim_kind
 from .metrics import controller_outputs
 
 __all__ = ["plot_simulation", "plot_montecarlo", "save_figure", "figure_bytes", "simulation_figure",
-           "montecarlo_figure", "wrap_degrees", "PALETTE"]
+           "montecarlo_figure", "montecarlo_plot_bytes", "wrap_degrees", "PALETTE"]
 
 #: Okabe & Ito's colour-blind-safe palette
 PALETTE = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000")
@@ -329,3 +329,13 @@ def plot_montecarlo(result, path: str | Path) -> None:
     fig = montecarlo_figure(result)
     save_figure(fig, path)
     plt.close(fig)
+
+
+def montecarlo_plot_bytes(result, path: str | Path) -> bytes:
+    """The file :func:`plot_montecarlo` would write to ``path``, as bytes (for an atomic write)."""
+    plt = _pyplot()
+    fig = montecarlo_figure(result)
+    try:
+        return figure_bytes(fig, path)
+    finally:
+        plt.close(fig)
