@@ -68,16 +68,6 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('hybrid.derivation', ''),
         ('hybrid.formation', ''),
         ('hybrid.numeric', ''),
-        ('sim.batch', ''),
-        ('sim.certificate_regions', ''),
-        ('sim.kernel_loop', ''),
-        ('sim.metrics', ''),
-        ('sim.montecarlo', ''),
-        ('sim.plots', ''),
-        ('sim.run_montecarlo', ''),
-        ('verify.commands.montecarlo', ''),
-        ('verify.commands.montecarlo_run', ''),
-        ('verify.crosscheck.certified_regions', ''),
         ('verify.formation.sampled', ''),
         ('verify.formation.switched.candidate18', ''),
         ('verify.formation.switched.enclosures', ''),
@@ -86,9 +76,7 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('verify.formation.switched.recast', ''),
     },
     # split by subject (issue 12 step 3)
-    "size": {
-        ('sim.batch', ''),
-    },
+    "size": set(),
 }
 #: cycles still being removed (the domains <-> ssc/sdoc/navigation one is broken by the kit and the kinds registry)
 KNOWN_CYCLES: list[list[str]] = []

@@ -137,6 +137,8 @@ def test_sound_small_certificate_passes(tmp_path):
     code = main(["montecarlo", str(EXAMPLES / "sbc_experiment.yaml"), "-n", "20", "--seed", "1", "--certificates",
                  str(cert), "--plot", str(plot), "--duration", "6"])
     assert code == 0 and plot.stat().st_size > 10_000
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["certs", "mc.png"]  # atomic: no temporary file left
 
 
 def test_cli_bad_input(tmp_path):

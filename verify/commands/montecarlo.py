@@ -27,6 +27,7 @@ from pathlib import Path
 
 from hybrid.errors import InputError
 from verify.campaign import add_executor_arguments, executor_from_args
+from verify.files import atomic_write_bytes
 
 from ._common import Progress, check_output_file, load, write_json_atomic
 
@@ -165,10 +166,10 @@ def _run(args, formation, start, progress, certified_mode: bool, duration: float
         data["notes"] = notes
         data["timings"] = timings | {r.controller: r.seconds for r in result.reports}
         write_json_atomic(args.json, data, kind="montecarlo")
-    if args.plot:
-        from sim.plots import plot_montecarlo
+    if args.plot:  # rendered first, then written atomically: never half a figure on disk
+        from sim.plots import montecarlo_plot_bytes
 
-        plot_montecarlo(result, args.plot)
+        atomic_write_bytes(args.plot, montecarlo_plot_bytes(result, args.plot))
     if result.alarm_count:
         print(f"{result.alarm_count} soundness alarm(s)")
         return 1

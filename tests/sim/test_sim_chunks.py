@@ -14,7 +14,7 @@ from sim.montecarlo_report import score_controller
 from verify.campaign import plan_chunks
 from verify.crosscheck.montecarlo import run_montecarlo
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 @dataclasses.dataclass(frozen=True)

@@ -16,7 +16,7 @@ from sim.run_montecarlo import GoalTarget, goal_checks, goal_target
 from verify.campaign import CampaignInputError, StoreMismatchError
 from verify.cli import main
 
-EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
 
 
 def test_every_kind_of_every_example_has_a_facet_with_its_own_kernel_code():
