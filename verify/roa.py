@@ -18,20 +18,30 @@ import numpy as np
 
 from proofs.certificate import Certificate, Claim, SystemSpec
 from proofs.checker import CheckResult
-from proofs.claims import AttractingClaimData, LevelClaimData, get_claim_kind
+from proofs.claims import (
+    AttractingClaimData,
+    LevelClaimData,
+    box_hypotheses,
+    equality_constraints,
+    get_claim_kind,
+    state_distance,
+)
+from proofs.exact_psd import gram_polynomial
 from proofs.polynomial import Polynomial
 from proofs.verdict import Verdict, Witness
 from verify.solvers import SolverOptions, SolveStatus
 from verify.sos.certify import (
     CertificationResult,
     Timings,
-    _chain,
     certify_claim,
     equilibrium_shift,
     obligation_data,
+    reduction_chain,
     round_down_rational,
 )
-from verify.sos.program import SosOptions, solve_psatz
+from verify.sos.program import SosOptions, choose_bases, solve_psatz
+from verify.sos.reductions import PsatzData, power_of_two
+from verify.sos.sos_program import AffinePolynomial, SosProgram
 
 __all__ = ["state_balancing", "RoaOptions", "LevelAttempt", "RoaResult", "roa_power", "largest_roa_level",
            "certify_roa_level", "smallest_attracting_level", "AttractingResult", "alternate_lyapunov",
@@ -153,8 +163,6 @@ def state_balancing(system: SystemSpec, V: Polynomial) -> dict[str, Fraction]:
     Substituting :math:`x_i = d_i y_i` makes the diagonal of V's quadratic part about one, which balances
     the Gram matrices; the reduction is undone exactly (:class:`~verify.sos.reductions.ScaleVariables`).
     """
-    from verify.sos.reductions import power_of_two
-
     point = dict(zip(system.states, system.equilibrium, strict=True)) | {p: Fraction(0) for p in system.parameters}
     recast = {a.sin_name for a in system.angles} | {a.cos_name for a in system.angles}
     out = {}
@@ -198,7 +206,7 @@ def _max_level_sdp(system: SystemSpec, V: Polynomial, power: int, options: RoaOp
     direction = ob2.target - ob1.target  # d/dgamma of the target: affine in the level
     base = replace(ob1, target=ob1.target - direction)
     shift = equilibrium_shift(_roa_claim(system, V, Fraction(1), power))
-    chain, data = _chain(obligation_data(base, direction, len(system.states)), scaling, shift)
+    chain, data = reduction_chain(obligation_data(base, direction, len(system.states)), scaling, shift)
     return solve_psatz(data, "level", options.solver, options.sos)
 
 
@@ -409,48 +417,6 @@ def smallest_attracting_level(system: SystemSpec, V: Polynomial, outer_level: Fr
                             replace(total, total=time.perf_counter() - start))
 
 
-def _affine_sos_constraint(terms: list[tuple[Polynomial, object]], hypotheses, equalities, bases) -> list:
-    r"""cvxpy constraints for :math:`\sum_j a_j T_j = z^TQz + \sum_i \sigma_i g_i + \sum_k \lambda_k h_k`.
-
-    ``terms`` pairs a polynomial with a scalar cvxpy expression or float coefficient.
-    """
-    import cvxpy as cp
-
-    lhs: dict = {}
-    for poly, coeff in terms:
-        for m, c in poly.items():
-            lhs.setdefault(m, []).append(float(c) * coeff)
-    rhs: dict = {}
-    cons = []
-
-    def add_gram(basis, g: Polynomial | None):
-        n = len(basis)
-        if n == 0:
-            return
-        q = cp.Variable((n, n), PSD=True)
-        g_items = [((0,) * len(basis[0]), Fraction(1))] if g is None else list(g.items())
-        for i in range(n):
-            for j in range(n):
-                for beta, c in g_items:
-                    m = tuple(a + b + e for a, b, e in zip(basis[i], basis[j], beta, strict=True))
-                    rhs.setdefault(m, []).append(float(c) * q[i, j])
-
-    add_gram(bases.sigma0, None)
-    hyps, eqs = dict(hypotheses), dict(equalities)
-    for name, basis in bases.multipliers:
-        add_gram(basis, hyps[name])
-    for name, basis in bases.free:
-        lam = cp.Variable(len(basis))
-        for k, mono in enumerate(basis):
-            for beta, c in eqs[name].items():
-                m = tuple(a + b for a, b in zip(mono, beta, strict=True))
-                rhs.setdefault(m, []).append(float(c) * lam[k])
-    for m in set(lhs) | set(rhs):
-        cons.append(cp.sum(cp.hstack(lhs[m])) if m in lhs else 0.0)
-        cons[-1] = cons[-1] == (cp.sum(cp.hstack(rhs[m])) if m in rhs else 0.0)
-    return cons
-
-
 @dataclass(frozen=True)
 class AlternationResult:
     """Best exactly-certified result of :func:`alternate_lyapunov` and the history of sizes."""
@@ -461,8 +427,6 @@ class AlternationResult:
 
 
 def _sample_points(system: SystemSpec, count: int, radius: float, seed: int):
-    import numpy as np
-
     rng = np.random.default_rng(seed)
     eq = dict(zip(system.states, system.equilibrium, strict=True))
     cols: dict[str, object] = {}
@@ -478,8 +442,6 @@ def _sample_points(system: SystemSpec, count: int, radius: float, seed: int):
 
 
 def _volume_fraction(V: Polynomial, level: float, points) -> float:
-    import numpy as np
-
     return float(np.mean(np.asarray(V.evaluate_generic(points, float)) <= level))
 
 
@@ -495,13 +457,6 @@ def alternate_lyapunov(system: SystemSpec, V0: Polynomial, options: RoaOptions =
     3. round V to rationals and go to 1; keep the V whose certified sublevel set covers the most sample
        points. The search steps are numeric only; what is returned is certified by the checker.
     """
-    import cvxpy as cp
-
-    from proofs.claims import box_hypotheses, equality_constraints, state_distance
-    from verify.solvers import solve
-    from verify.sos.program import choose_bases
-    from verify.sos.reductions import PsatzData
-
     points = _sample_points(system, samples, radius, options.seed or 0)
     best = largest_roa_level(system, V0, options)
     if best.verdict is not Verdict.CERTIFIED:
@@ -516,36 +471,35 @@ def alternate_lyapunov(system: SystemSpec, V0: Polynomial, options: RoaOptions =
         sigma = next((t for t in ident.sos if t.multiplies == "Vdot_nonneg"), None)
         if sigma is None:
             break
-        from proofs.exact_psd import gram_polynomial
-
         s_poly = gram_polynomial(system.variables, sigma.basis, sigma.gram)
         level = current_res.level
         mk = state_distance(system, current_res.certificate.claim.data.weights) ** current_res.power
         monos = [m for m, _ in current.items()]
-        c = cp.Variable(len(monos))
         basis_polys = [Polynomial.monomial(system.variables, m) for m in monos]
         eps = 1e-6 * float(level)
+        prog = SosProgram(system.variables)
+        candidate_v, cols = prog.new_free(basis_polys)
         # decrease: sum_j c_j (m^k x^j - s * Lie(x^j)) - (level + eps) m^k = SOS + box + equalities
-        dec_terms = [(mk * b - s_poly * b.lie_derivative(system.dynamics, system.states), c[j])
-                     for j, b in enumerate(basis_polys)]
-        dec_terms.append((mk, -(float(level) + eps)))
+        dec_polys = [mk * b - s_poly * b.lie_derivative(system.dynamics, system.states) for b in basis_polys]
+        decrease = (AffinePolynomial.linear(system.variables, cols, dec_polys)
+                    - AffinePolynomial.constant(mk).scale(float(level) + eps))
         others = box_hypotheses(system)
         eqs = equality_constraints(system)
-        probe_target = sum((t for t, _ in dec_terms[:-1]), mk)
+        probe_target = sum(dec_polys, mk)
         dec_bases = choose_bases(PsatzData("alt", system.variables, probe_target, mk, others, eqs,
                                            n_states=len(system.states)), options.sos)
-        cons = _affine_sos_constraint(dec_terms, others, eqs, dec_bases)
+        prog.add_psatz(decrease, dec_bases, others, eqs)
         m1 = state_distance(system)
-        pos_terms = [(b, c[j]) for j, b in enumerate(basis_polys)] + [(m1, -1e-3)]
         pos_bases = choose_bases(PsatzData("altpos", system.variables, sum(basis_polys[1:], basis_polys[0]) + m1,
                                            m1, (), eqs, n_states=len(system.states)), options.sos)
-        cons += _affine_sos_constraint(pos_terms, (), eqs, pos_bases)
-        cons.append(sum(float(b.evaluate(eq_point)) * c[j] for j, b in enumerate(basis_polys)) == 0)
+        prog.add_psatz(candidate_v - AffinePolynomial.constant(m1).scale(1e-3), pos_bases, (), eqs)
+        prog.add_linear_eq({j: float(b.evaluate(eq_point)) for j, b in zip(cols, basis_polys, strict=True)}, 0.0)
         weights = [float(np.mean(b.evaluate_generic(points, float))) for b in basis_polys]
-        problem = cp.Problem(cp.Minimize(sum(w * c[j] for j, w in enumerate(weights))), cons)
-        if solve(problem, options.solver).status is not SolveStatus.SOLVED:
+        prog.set_objective(dict(zip(cols, weights, strict=True)), "minimize")
+        out = prog.solve(options.solver)
+        if out.values is None:
             break
-        terms = {m: Fraction(float(v)).limit_denominator(10**6) for m, v in zip(monos, c.value, strict=True)}
+        terms = dict(zip(monos, out.coefficients(cols, 10**6), strict=True))
         candidate = Polynomial(system.variables, terms)
         candidate = candidate - candidate.evaluate(eq_point)  # V(x*) = 0 exactly
         res = largest_roa_level(system, candidate, options)

@@ -2,5 +2,7 @@
 
 from verify.sos.certify import CertificationResult, Timings, certify_claim, solve_obligation
 from verify.sos.program import SosOptions, solve_psatz
+from verify.sos.sos_program import AffinePolynomial, BasisChoice, SosProgram, SosProgramResult
 
-__all__ = ["CertificationResult", "Timings", "certify_claim", "solve_obligation", "SosOptions", "solve_psatz"]
+__all__ = ["CertificationResult", "Timings", "certify_claim", "solve_obligation", "SosOptions", "solve_psatz",
+           "AffinePolynomial", "BasisChoice", "SosProgram", "SosProgramResult"]

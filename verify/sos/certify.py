@@ -12,12 +12,14 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
+import cvxpy
+
 from proofs.certificate import Certificate, Claim, FreeTerm, Identity, Provenance, SosTerm
 from proofs.checker import CheckResult, check_certificate
 from proofs.claims import Obligation, get_claim_kind
 from proofs.exact_psd import gram_polynomial, project_gram
 from proofs.verdict import Verdict
-from verify.solvers import SolverOptions, SolveStatus
+from verify.solvers import SolverOptions, SolveStatus, clarabel_backend, scs_backend
 from verify.sos.exact_projection import exact_correction
 from verify.sos.program import ProgramResult, SosOptions, solve_psatz
 from verify.sos.reductions import (
@@ -30,7 +32,8 @@ from verify.sos.reductions import (
 )
 
 __all__ = ["Timings", "ObligationAttempt", "CertificationResult", "obligation_data", "solve_obligation",
-           "certify_claim", "round_down_rational", "provenance_for", "EPSILON_MAXIMIZE"]
+           "certify_claim", "round_down_rational", "provenance_for", "EPSILON_MAXIMIZE", "reduction_chain",
+           "equilibrium_shift"]
 
 EPSILON_MAXIMIZE = "maximize"
 
@@ -107,8 +110,10 @@ def obligation_data(ob: Obligation, level_direction=None, n_states: int | None =
                      level_direction, n_states)
 
 
-def _chain(data: PsatzData, state_scaling: Mapping[str, Fraction] | None,
-           shift: Mapping[str, Fraction] | None = None) -> tuple[ReductionChain, PsatzData]:
+def reduction_chain(data: PsatzData, state_scaling: Mapping[str, Fraction] | None,
+                    shift: Mapping[str, Fraction] | None = None) -> tuple[ReductionChain, PsatzData]:
+    """The reductions applied before a program is solved (translate the equilibrium to the origin, scale the
+    states, normalise the coefficients) and the reduced data; the chain inverts the solution."""
     steps: list = []
     if shift and any(v != 0 for v in shift.values()):
         step_t = Translate(tuple((k, v) for k, v in shift.items() if v != 0))
@@ -166,7 +171,7 @@ def solve_obligation(ob: Obligation, solver: SolverOptions, sos: SosOptions,
     half of it (rounded down to a short rational) is fixed and a second program maximises the Gram margin;
     with ``sos.single_program`` one program maximises the margin with epsilon tied to it.
     """
-    chain, data = _chain(obligation_data(ob, None, n_states), state_scaling, shift)
+    chain, data = reduction_chain(obligation_data(ob, None, n_states), state_scaling, shift)
     programs: list[ProgramResult] = []
     if not ob.strict:
         eps = Fraction(0)
@@ -209,10 +214,6 @@ def equilibrium_shift(claim: Claim) -> dict[str, Fraction]:
 
 def provenance_for(solver: SolverOptions, statuses: tuple[str, ...], timings: Timings, seed: int | None,
                    notes: Mapping[str, object] | None = None) -> Provenance:
-    import cvxpy
-
-    from verify.solvers import clarabel_backend, scs_backend
-
     version = clarabel_backend.version() if solver.solver == "clarabel" else scs_backend.version()
     return Provenance(solver.solver, ",".join(statuses),
                       {"python": platform.python_version(), "cvxpy": cvxpy.__version__, solver.solver: version},

@@ -10,12 +10,13 @@ code: its output is re-checked by :mod:`proofs.checker`.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from fractions import Fraction
 
 import flint
 
 from proofs.exact_psd import gram_polynomial
-from proofs.polynomial import Monomial, Polynomial
+from proofs.polynomial import Monomial, Polynomial, monomials_up_to_degree
 from verify.sos.reductions import PsatzData, RawSolution
 
 __all__ = ["exact_correction"]
@@ -50,8 +51,6 @@ def exact_correction(data: PsatzData, sol: RawSolution) -> RawSolution | None:
     for name, p in sol.free:
         h = eqs[name]
         # all monomials of the lambda's own degree range are free to move (a dense lambda basis)
-        from proofs.polynomial import monomials_up_to_degree
-
         deg = max(p.degree(), 0)
         for mono in monomials_up_to_degree(len(variables), deg):
             col: dict[Monomial, Fraction] = {}
@@ -115,6 +114,4 @@ def exact_correction(data: PsatzData, sol: RawSolution) -> RawSolution | None:
         lam_terms[name][mono] = u
     sos = tuple((n, b, tuple(tuple(r) for r in q) if n == "1" else g) for n, b, g in sol.sos)
     free = tuple((name, Polynomial(variables, lam_terms[name])) for name, _ in sol.free)
-    from dataclasses import replace
-
     return replace(sol, sos=sos, free=free)

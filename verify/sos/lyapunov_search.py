@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
+from scipy.optimize import minimize
 
 from proofs.certificate import SystemSpec
 from proofs.claims import box_hypotheses, equality_constraints, state_distance
@@ -234,22 +235,14 @@ def _v_step(system: SystemSpec, res: RoaResult, template: list[Polynomial], weig
     prog = SosProgram(v)
     V, cols = prog.new_free(template)
     lie = [b.lie_derivative(system.dynamics, system.states) for b in template]
-    lie_v = AffinePolynomial(v)
-    for j, p in zip(cols, lie, strict=True):
-        lie_v = lie_v + AffinePolynomial(v, {m: (0.0, {j: float(c)}) for m, c in p.items()})
+    lie_v = AffinePolynomial.linear(v, cols, lie)
     eps = max(level * options.roa.epsilon_relative, Fraction(1, 10**12))
     decrease = V.times(mk) - AffinePolynomial.constant(mk.scale(level + eps)) - lie_v.times(sigma)
     hyps = box_hypotheses(system)
     eqs = equality_constraints(system)
     probe = _support([mk * b for b in template] + [sigma * p for p in lie] + [mk])
     bases = choose_bases(PsatzData("v_step", v, probe, mk, hyps, eqs, n_states=ns), options.roa.sos)
-    hyp_map, eq_map = dict(hyps), dict(eqs)
-    for name, basis in bases.multipliers:
-        decrease = decrease - prog.new_sos(basis).times(hyp_map[name])
-    for name, basis in bases.free:
-        lam, _ = prog.new_free([Polynomial.monomial(v, m) for m in basis])
-        decrease = decrease - lam.times(eq_map[name])
-    prog.add_sos(decrease, bases.sigma0)
+    prog.add_psatz(decrease, bases, hyps, eqs)
     # V >= eps (|x - x*|^2 + sum_i (x_i - x*_i)^degree): a coercive top form keeps the next level step well posed
     degree = max(b.degree() for b in template)
     m1 = state_distance(system)
@@ -258,10 +251,7 @@ def _v_step(system: SystemSpec, res: RoaResult, template: list[Polynomial], weig
     pos = V - AffinePolynomial.constant(m1.scale(positivity))
     probe_pos = _support(template + [m1])
     pos_bases = choose_bases(PsatzData("v_positive", v, probe_pos, m1, (), eqs, n_states=ns), options.roa.sos)
-    for name, basis in pos_bases.free:
-        lam, _ = prog.new_free([Polynomial.monomial(v, m) for m in basis])
-        pos = pos - lam.times(eq_map[name])
-    prog.add_sos(pos, pos_bases.sigma0)
+    prog.add_psatz(pos, pos_bases, (), eqs)
     # hinge objective: sum over the sample points of max(0, V(y) - level) -- points already inside cost nothing,
     # so lowering V inside the set (which adds no volume) is not rewarded
     objective = {}
@@ -276,7 +266,7 @@ def _v_step(system: SystemSpec, res: RoaResult, template: list[Polynomial], weig
     out = prog.solve(options.roa.solver)
     if out.values is None:
         return None
-    coeffs = [Fraction(round(float(out.values[j]) * 2**30), 2**30) for j in cols]  # dyadic, 1e-9 resolution
+    coeffs = out.dyadic(cols, 30)  # 1e-9 resolution
     total = Polynomial.zero(v)
     for c, b in zip(coeffs, template, strict=True):
         if c:
@@ -437,8 +427,6 @@ def _shape_step(system: SystemSpec, V: Polynomial, template: list[Polynomial], p
     """Derivative-free V step: maximise an estimate of the volume of the largest sublevel set inside
     :math:`\\{\\dot V < 0\\}` (on rays from :math:`x^*` without angles, else on the point cloud). An estimate
     only -- the level step certifies the truth."""
-    from scipy.optimize import minimize
-
     basis = np.stack([np.asarray(b.evaluate_generic(points, float)) for b in template], axis=1)
     theta0 = _coordinates_in(V, template)
     norm0 = float(np.linalg.norm(theta0))

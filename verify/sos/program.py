@@ -6,7 +6,8 @@ The program for :class:`~verify.sos.reductions.PsatzData` is
     t_0 + \\gamma t_1 - \\varepsilon e = z_0^T Q_0 z_0 + \\sum_i (z_i^T Q_i z_i)\\, g_i + \\sum_k \\lambda_k h_k,
     \\qquad Q_i \\succeq 0,
 
-matched coefficient by coefficient (a sparse linear system in the Gram entries). Three objectives:
+matched coefficient by coefficient (a sparse linear system in the Gram entries), built as one
+:class:`~verify.sos.sos_program.SosProgram`. Three objectives:
 
 * ``"margin"``: fixed :math:`\\gamma,\\varepsilon`; :math:`Q_0 = P + \\tau I`, maximise :math:`\\tau \\le 1`
   (an interior solution survives rounding and the exact projection);
@@ -23,14 +24,13 @@ import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-import cvxpy as cp
 import numpy as np
-import scipy.sparse as sps
 
 from proofs.polynomial import Monomial, Polynomial, monomials_up_to_degree
-from verify.solvers import BackendResult, SolverOptions, SolveStatus, solve
+from verify.solvers import BackendResult, SolverOptions
 from verify.sos.basis import half_newton_basis, minkowski_support, prune_diagonal
 from verify.sos.reductions import PsatzData, RawSolution
+from verify.sos.sos_program import AffinePolynomial, BasisChoice, SosProgram
 from verify.sos.symmetry import character, sign_symmetries, split_by_character
 
 __all__ = ["SosOptions", "ProgramResult", "solve_psatz", "choose_bases", "BasisChoice"]
@@ -68,14 +68,6 @@ class SosOptions:
     cap_low_degree: bool = False
     sign_symmetry: bool = False  # block-diagonal Gram matrices by parity character (verify.sos.symmetry)
     single_program: bool = False  # strict obligations: one SDP (epsilon tied to the margin) instead of two
-
-
-@dataclass(frozen=True)
-class BasisChoice:
-    total_degree: int
-    sigma0: tuple[Monomial, ...]
-    multipliers: tuple[tuple[str, tuple[Monomial, ...]], ...]
-    free: tuple[tuple[str, tuple[Monomial, ...]], ...]
 
 
 @dataclass(frozen=True)
@@ -155,41 +147,6 @@ def choose_bases(data: PsatzData, options: SosOptions) -> BasisChoice:
     return BasisChoice(total, tuple(sigma0), tuple(multipliers), tuple(free))
 
 
-class _Rows:
-    """Monomial -> row index of the coefficient-matching system."""
-
-    def __init__(self) -> None:
-        self.index: dict[Monomial, int] = {}
-
-    def __call__(self, m: Monomial) -> int:
-        if m not in self.index:
-            self.index[m] = len(self.index)
-        return self.index[m]
-
-
-def _gram_block(rows: _Rows, basis: tuple[Monomial, ...], g: Polynomial | None) -> tuple[list, list, list]:
-    r, c, v = [], [], []
-    n = len(basis)
-    g_items = [((0,) * len(basis[0]) if basis else (), Fraction(1))] if g is None else list(g.items())
-    for i in range(n):
-        for j in range(n):
-            base = tuple(a + b for a, b in zip(basis[i], basis[j], strict=True))
-            for beta, coeff in g_items:
-                m = tuple(a + b for a, b in zip(base, beta, strict=True))
-                r.append(rows(m))
-                c.append(i * n + j)
-                v.append(float(coeff))
-    return r, c, v
-
-
-def _poly_column(rows: _Rows, p: Polynomial) -> tuple[list, list]:
-    r, v = [], []
-    for m, coeff in p.items():
-        r.append(rows(m))
-        v.append(float(coeff))
-    return r, v
-
-
 def _round(x: float, denominator: int) -> Fraction:
     return Fraction(round(float(x) * denominator), denominator)
 
@@ -233,7 +190,8 @@ def _block_diagonal(parts) -> tuple[tuple[Monomial, ...], tuple[tuple[Fraction, 
 def solve_psatz(data: PsatzData, objective: str, solver: SolverOptions, options: SosOptions,
                 level: Fraction | None = None, epsilon: Fraction = Fraction(0),
                 bases: BasisChoice | None = None) -> ProgramResult:
-    """Build and solve one program; round the multipliers of a SOLVED program to rationals.
+    """Build and solve one program (a :class:`~verify.sos.sos_program.SosProgram`); round the multipliers of a
+    SOLVED program to rationals.
 
     Parameters
     ----------
@@ -245,105 +203,77 @@ def solve_psatz(data: PsatzData, objective: str, solver: SolverOptions, options:
     """
     start = time.perf_counter()
     bases = bases or choose_bases(data, options)
-    rows = _Rows()
-    blocks: list[tuple[str, tuple[Monomial, ...], cp.Variable]] = []
-    terms: list[cp.Expression] = []
-    extra_cons = []
     symmetries = _symmetries(data) if options.sign_symmetry else []
 
     def split(basis: tuple[Monomial, ...]) -> list[tuple[Monomial, ...]]:
         return split_by_character(basis, symmetries) if symmetries and basis else [basis]
 
-    # sigma_0 and the multipliers, one Gram block per parity character
-    blocks_specs = [("1", sub, None, _gram_block(rows, sub, None)) for sub in split(bases.sigma0)]
-    for name, basis in bases.multipliers:
-        g = dict(data.hypotheses)[name]
-        blocks_specs += [(name, sub, g, _gram_block(rows, sub, g)) for sub in split(basis)]
-    free_specs = []
+    v = data.variables
+    prog = SosProgram(v)
+    tau = prog.new_scalar() if objective in ("margin", "margin_epsilon") else None
+    gamma = prog.new_scalar() if objective == "level" else None
+    eps_var = prog.new_scalar() if objective == "epsilon" else None
+    # the identity as "Gram terms + multipliers (+ objective terms) - fixed data == 0", one row per monomial
+    identity = AffinePolynomial(v)
+    blocks: list[tuple[str, tuple[Monomial, ...], int]] = []
+    hyps = dict(data.hypotheses)
+    specs = [("1", sub, None) for sub in split(bases.sigma0)]
+    specs += [(name, sub, hyps[name]) for name, basis in bases.multipliers for sub in split(basis)]
+    for name, basis, g in specs:  # sigma_0 and the multipliers, one Gram block per parity character
+        if not basis:
+            continue
+        gram, first = prog.new_gram(basis)
+        blocks.append((name, basis, first))
+        identity = identity + (gram if g is None else gram.times(g))
+        if name == "1" and tau is not None:  # sigma_0 = P + tau I: an interior solution survives rounding
+            squares = Polynomial(v, {tuple(2 * a for a in m): Fraction(1) for m in basis})
+            identity = identity + AffinePolynomial.linear(v, [tau], [squares])
+    lambdas = []
     for name, basis in bases.free:
         if symmetries:  # an invariant equality needs only an invariant multiplier
             zero = tuple(0 for _ in symmetries)
             basis = tuple(m for m in basis if character(m, symmetries) == zero)
-        h = dict(data.equalities)[name]
-        rr, cc, vv = [], [], []
-        for k, mono in enumerate(basis):
-            for beta, coeff in h.items():
-                rr.append(rows(tuple(a + b for a, b in zip(mono, beta, strict=True))))
-                cc.append(k)
-                vv.append(float(coeff))
-        free_specs.append((name, basis, (rr, cc, vv)))
-    tr, tv = _poly_column(rows, data.target)
-    er, ev = _poly_column(rows, data.margin)
-    lr, lv = _poly_column(rows, data.level_direction) if data.level_direction is not None else ([], [])
-    nrows = len(rows.index)
-
-    tau = cp.Variable(name="tau") if objective in ("margin", "margin_epsilon") else None
-    gamma = cp.Variable(name="gamma") if objective == "level" else None
-    eps_var = cp.Variable(name="epsilon") if objective == "epsilon" else None
-    for name, basis, _g, (r, c, v) in blocks_specs:
-        n = len(basis)
-        if n == 0:
-            continue
-        a = sps.csr_matrix((v, (r, c)), shape=(nrows, n * n))
-        q = cp.Variable((n, n), PSD=True, name=f"Q_{name}")
-        blocks.append((name, basis, q))
-        terms.append(a @ cp.vec(q, order="F"))
-        if name == "1" and tau is not None:
-            terms.append(tau * (a @ np.eye(n).reshape(-1, order="F")))
-    lambdas = []
-    for name, basis, (r, c, v) in free_specs:
-        a = sps.csr_matrix((v, (r, c)), shape=(nrows, len(basis)))
-        lam = cp.Variable(len(basis), name=f"lambda_{name}")
-        lambdas.append((name, basis, lam))
-        terms.append(a @ lam)
-    rhs = np.zeros(nrows)
-    np.add.at(rhs, tr, tv)
-    e_vec = np.zeros(nrows)
-    np.add.at(e_vec, er, ev)
-    l_vec = np.zeros(nrows)
-    np.add.at(l_vec, lr, lv)
-    lhs = cp.sum(terms) if len(terms) > 1 else terms[0]
+        lam, cols = prog.new_free([Polynomial.monomial(v, m) for m in basis])
+        lambdas.append((name, basis, cols))
+        identity = identity + lam.times(dict(data.equalities)[name])
+    fixed = AffinePolynomial.constant(data.target)
     if objective == "level":
-        constraint = lhs - gamma * l_vec == rhs - float(epsilon) * e_vec
-        goal = cp.Maximize(gamma)
+        identity = identity - AffinePolynomial.linear(v, [gamma], [data.level_direction])
+    elif level is not None:
+        fixed = fixed + AffinePolynomial.constant(data.level_direction).scale(float(level))
+    if objective == "margin_epsilon":  # epsilon = tau: one program instead of "epsilon" then "margin"
+        identity = identity + AffinePolynomial.linear(v, [tau], [data.margin])
+    elif objective == "epsilon":
+        identity = identity + AffinePolynomial.linear(v, [eps_var], [data.margin])
     else:
-        fixed = rhs + (float(level) * l_vec if level is not None else 0.0)
-        if objective == "margin_epsilon":  # epsilon = tau: one program instead of "epsilon" then "margin"
-            constraint = lhs + tau * e_vec == fixed
-            goal = cp.Maximize(tau)
-            extra_cons.append(tau <= 1)
-        elif objective == "epsilon":
-            constraint = lhs + eps_var * e_vec == fixed
-            goal = cp.Maximize(eps_var)
-            extra_cons.append(eps_var <= 1)
-        else:
-            constraint = lhs == fixed - float(epsilon) * e_vec
-            goal = cp.Maximize(tau)
-            extra_cons.append(tau <= 1)
-    problem = cp.Problem(goal, [constraint] + extra_cons)
-    build = time.perf_counter() - start
-    sizes = {"rows": nrows, "gram_sizes": [len(b) for _, b, _ in blocks], "free": sum(len(b) for _, b, _ in lambdas),
-             "sign_symmetries": len(symmetries)}
-    result = solve(problem, solver)
-    if result.status is not SolveStatus.SOLVED:
-        return ProgramResult(result, None, None, build, bases, f"solver status {result.raw_status}", sizes)
+        fixed = fixed - AffinePolynomial.constant(data.margin).scale(float(epsilon))
+    prog.add_zero(identity - fixed)
+    goal = {"margin": tau, "margin_epsilon": tau, "level": gamma, "epsilon": eps_var}[objective]
+    if objective != "level":
+        prog.add_bounds(goal, upper=1.0)
+    prog.set_objective({goal: 1.0}, "maximize")
+    out = prog.solve(solver)
+    build = time.perf_counter() - start - out.backend.solve_seconds
+    sizes = {"rows": out.sizes.get("rows", 0), "gram_sizes": [len(b) for _, b, _ in blocks],
+             "free": sum(len(b) for _, b, _ in lambdas), "sign_symmetries": len(symmetries)}
+    if out.values is None:
+        return ProgramResult(out.backend, None, None, build, bases, f"solver status {out.backend.raw_status}", sizes)
     den, floor = options.rounding_denominator, options.eigen_floor
     merged: dict[str, list[tuple[tuple[Monomial, ...], tuple[tuple[Fraction, ...], ...]]]] = {}
-    for name, basis, q in blocks:
-        val = np.asarray(q.value, dtype=float)
+    for name, basis, first in blocks:
+        val = out.gram(first, len(basis))
         if tau is not None and name == "1":
-            val = val + float(tau.value) * np.eye(len(basis))
+            val = val + float(out.values[tau]) * np.eye(len(basis))
         merged.setdefault(name, []).append((basis, _round_psd(val, den, 0.0 if name == "1" else floor)))
     sos = [(name, *_block_diagonal(parts)) for name, parts in merged.items()]
     free = []
-    for name, basis, lam in lambdas:
-        coeffs = {m: _round(x, den) for m, x in zip(basis, np.asarray(lam.value, dtype=float), strict=True)}
+    for name, basis, cols in lambdas:
+        coeffs = {m: _round(out.values[j], den) for m, j in zip(basis, cols, strict=True)}
         free.append((name, Polynomial(data.variables, coeffs)))
-    obj_value = {"margin": tau, "margin_epsilon": tau, "level": gamma, "epsilon": eps_var}[objective]
-    objective_value = float(obj_value.value) if obj_value is not None and obj_value.value is not None else None
+    objective_value = float(out.values[goal])
     if objective == "margin_epsilon":
         # half of tau as the identity's epsilon: the other half stays in sigma_0 (the exact projection moves it)
-        half = max(float(tau.value), 0.0) / 2
+        half = max(float(out.values[tau]), 0.0) / 2
         epsilon = Fraction(math.floor(half * 2**40), 2**40)
     sol = RawSolution(epsilon, tuple(sos), tuple(free), level)
-    return ProgramResult(result, sol, objective_value, build, bases, "", sizes)
+    return ProgramResult(out.backend, sol, objective_value, build, bases, "", sizes)

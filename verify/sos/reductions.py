@@ -7,6 +7,7 @@ factors powers of two, so the inversion is exact and the certificate speaks of t
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
@@ -59,8 +60,6 @@ def _max_abs(p: Polynomial) -> float:
 
 def downward_closure(basis: tuple[Monomial, ...]) -> tuple[Monomial, ...]:
     """All monomials dividing some monomial of ``basis`` (graded order)."""
-    import itertools
-
     out: set[Monomial] = set()
     for m in basis:
         out.update(itertools.product(*(range(e + 1) for e in m)))

@@ -1,5 +1,5 @@
-"""An SOS program as an object: decision polynomials (free or SOS), affine polynomial constraints, a linear
-objective, one solve.
+"""An SOS program as an object: decision polynomials (free or SOS), affine polynomial constraints,
+Positivstellensatz constraints, a linear objective, one solve.
 
 .. math::
     \\text{find } c, Q_j \\succeq 0 \\quad \\text{s.t.} \\quad p_i(x; c, Q) = z_i^T Q_i z_i \\ (\\text{SOS}),
@@ -7,9 +7,22 @@ objective, one solve.
 
 where every :math:`p_i` is affine in the decision variables. Polynomials whose coefficients are decision
 variables are :class:`AffinePolynomial` (monomial -> sparse row over the variables, plus a constant), built
-by :meth:`SosProgram.new_free`, :meth:`SosProgram.new_sos` and arithmetic with exact
-:class:`~proofs.polynomial.Polynomial` data. :meth:`SosProgram.solve` matches coefficients in one sparse
-system per constraint and hands one cvxpy problem to the solver boundary (:func:`verify.solvers.solve`).
+by :meth:`SosProgram.new_free`, :meth:`SosProgram.new_sos`, :meth:`AffinePolynomial.linear` and arithmetic
+with exact :class:`~proofs.polynomial.Polynomial` data. :meth:`SosProgram.add_psatz` states
+
+.. math::
+    p = \\sigma_0 + \\sum_i \\sigma_i g_i + \\sum_k \\lambda_k h_k,
+    \\qquad \\sigma_i \\text{ SOS}, \\ \\lambda_k \\text{ free},
+
+over the bases of a :class:`~verify.sos.program.BasisChoice` (:func:`~verify.sos.program.choose_bases`).
+:meth:`SosProgram.solve` matches coefficients in one sparse system per constraint and hands one cvxpy
+problem to the solver boundary (:func:`verify.solvers.solve`); the result holds the raw decision values,
+which the caller rounds to rationals (:meth:`SosProgramResult.dyadic`, :meth:`SosProgramResult.coefficients`).
+
+This is the one builder of the SOS programs: every fixed-V Positivstellensatz program
+(:func:`verify.sos.program.solve_psatz`, whose Gram matrices are rounded into the certificates) and every
+search for an unknown V -- the V-s alternation of :mod:`verify.roa`, the V step of
+:mod:`verify.sos.lyapunov_search` and the common-Lyapunov V search of :mod:`verify.formation.switched`.
 
 Nothing here is trusted: a solution is numeric; whatever is built from it is re-checked by
 :mod:`proofs.checker` (the V search re-certifies every iterate from scratch).
@@ -22,17 +35,29 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 
+import cvxpy as cp
 import numpy as np
 import scipy.sparse as sps
 
 from proofs.polynomial import Monomial, Polynomial
 from verify.solvers import BackendResult, SolverOptions, SolveStatus, solve
 
-__all__ = ["AffinePolynomial", "SosProgram", "SosProgramResult"]
+__all__ = ["AffinePolynomial", "BasisChoice", "SosProgram", "SosProgramResult"]
 
 
 def _add(a: Monomial, b: Monomial) -> Monomial:
     return tuple(x + y for x, y in zip(a, b, strict=True))
+
+
+@dataclass(frozen=True)
+class BasisChoice:
+    """Monomial bases of one Positivstellensatz identity (:func:`verify.sos.program.choose_bases`): the total
+    degree, sigma_0's basis, and per named hypothesis (SOS multiplier) or equality (free multiplier) its basis."""
+
+    total_degree: int
+    sigma0: tuple[Monomial, ...]
+    multipliers: tuple[tuple[str, tuple[Monomial, ...]], ...]
+    free: tuple[tuple[str, tuple[Monomial, ...]], ...]
 
 
 @dataclass(frozen=True)
@@ -48,6 +73,18 @@ class AffinePolynomial:
     @classmethod
     def constant(cls, p: Polynomial) -> AffinePolynomial:
         return cls(p.variables, {m: (float(c), {}) for m, c in p.items()})
+
+    @classmethod
+    def linear(cls, variables: tuple[str, ...], columns: Sequence[int],
+               polys: Sequence[Polynomial]) -> AffinePolynomial:
+        """:math:`\\sum_j u_{c_j} p_j` over existing decision columns :math:`c_j` (e.g. a V's coefficients
+        applied to each template term's Lie derivative)."""
+        terms: dict[Monomial, tuple[float, dict[int, float]]] = {}
+        for j, p in zip(columns, polys, strict=True):
+            for m, c in p.items():
+                r = terms.setdefault(m, (0.0, {}))[1]
+                r[j] = r.get(j, 0.0) + float(c)
+        return cls(tuple(variables), terms)
 
     def __add__(self, other: AffinePolynomial | Polynomial) -> AffinePolynomial:
         if isinstance(other, Polynomial):
@@ -98,6 +135,18 @@ class SosProgramResult:
             raise ValueError("the program was not solved")
         return [Fraction(float(self.values[j])).limit_denominator(denominator) for j in columns]
 
+    def gram(self, first: int, size: int) -> np.ndarray:
+        """The solved Gram matrix of :meth:`SosProgram.new_gram` (``first`` column, ``size`` x ``size``)."""
+        if self.values is None:
+            raise ValueError("the program was not solved")
+        return self.values[first:first + size * size].reshape((size, size), order="F")
+
+    def dyadic(self, columns: Sequence[int], bits: int) -> list[Fraction]:
+        """Decision values of ``columns`` rounded to the nearest multiple of :math:`2^{-bits}`."""
+        if self.values is None:
+            raise ValueError("the program was not solved")
+        return [Fraction(round(float(self.values[j]) * 2**bits), 2**bits) for j in columns]
+
 
 class SosProgram:
     """Decision polynomials, SOS constraints and a linear objective; see the module docstring.
@@ -117,6 +166,7 @@ class SosProgram:
         self._sense = "minimize"
         self._bounds: list[tuple[int, float | None, float | None]] = []
         self._inequalities: list[tuple[dict[int, float], float]] = []
+        self._linear_equalities: list[tuple[dict[int, float], float]] = []
 
     # ------------------------------------------------------------------ decision polynomials
     def _new_columns(self, count: int) -> range:
@@ -138,8 +188,15 @@ class SosProgram:
         return AffinePolynomial(self.variables, terms), cols
 
     def new_sos(self, basis: Sequence[Monomial]) -> AffinePolynomial:
-        """:math:`z^T Q z` with a new PSD Gram matrix :math:`Q` over ``basis``."""
+        """:math:`z^T Q z` with a new PSD Gram matrix :math:`Q` over ``basis`` (zero for an empty basis)."""
+        return self.new_gram(basis)[0]
+
+    def new_gram(self, basis: Sequence[Monomial]) -> tuple[AffinePolynomial, int]:
+        """:math:`z^T Q z` and the first column of :math:`\\mathrm{vec}(Q)` (column-major; read the solved
+        matrix back with :meth:`SosProgramResult.gram`); an empty basis gives zero and column -1."""
         n = len(basis)
+        if n == 0:
+            return AffinePolynomial(self.variables), -1
         first = self._new_columns(n * n)[0]
         self._psd_blocks.append((first, n))
         terms: dict[Monomial, tuple[float, dict[int, float]]] = {}
@@ -148,7 +205,7 @@ class SosProgram:
                 m = _add(basis[i], basis[j])
                 _, r = terms.setdefault(m, (0.0, {}))
                 r[first + j * n + i] = 1.0
-        return AffinePolynomial(self.variables, terms)
+        return AffinePolynomial(self.variables, terms), first
 
     # ------------------------------------------------------------------ constraints and objective
     def add_sos(self, p: AffinePolynomial, basis: Iterable[Monomial]) -> None:
@@ -159,12 +216,31 @@ class SosProgram:
         """Require every coefficient of ``p`` to vanish."""
         self._equalities.append(p)
 
+    def add_psatz(self, p: AffinePolynomial, bases: BasisChoice,
+                  hypotheses: Sequence[tuple[str, Polynomial]] = (),
+                  equalities: Sequence[tuple[str, Polynomial]] = ()) -> None:
+        """Require :math:`p = \\sigma_0 + \\sum_i \\sigma_i g_i + \\sum_k \\lambda_k h_k`: a new SOS multiplier
+        :math:`\\sigma_i` per ``bases.multipliers`` entry (the hypothesis :math:`g_i \\ge 0` of that name), a new
+        free multiplier :math:`\\lambda_k` per ``bases.free`` entry (the equality :math:`h_k = 0` of that name),
+        and :math:`\\sigma_0` SOS over ``bases.sigma0``."""
+        hyp, eq = dict(hypotheses), dict(equalities)
+        for name, basis in bases.multipliers:
+            p = p - self.new_sos(basis).times(hyp[name])
+        for name, basis in bases.free:
+            lam, _ = self.new_free([Polynomial.monomial(self.variables, m) for m in basis])
+            p = p - lam.times(eq[name])
+        self.add_sos(p, bases.sigma0)
+
     def add_bounds(self, column: int, lower: float | None = None, upper: float | None = None) -> None:
         self._bounds.append((column, lower, upper))
 
     def add_linear_le(self, coefficients: dict[int, float], bound: float) -> None:
         """Require :math:`\\sum_j a_j u_j \\le b` (``coefficients`` = :math:`a`, ``bound`` = :math:`b`)."""
         self._inequalities.append((dict(coefficients), float(bound)))
+
+    def add_linear_eq(self, coefficients: dict[int, float], value: float) -> None:
+        """Require :math:`\\sum_j a_j u_j = b` (one row of the equality system)."""
+        self._linear_equalities.append((dict(coefficients), float(value)))
 
     def set_objective(self, weights: dict[int, float], sense: str = "minimize") -> None:
         if sense not in ("minimize", "maximize"):
@@ -173,8 +249,8 @@ class SosProgram:
 
     # ------------------------------------------------------------------ solve
     def solve(self, options: SolverOptions = SolverOptions()) -> SosProgramResult:  # noqa: B008
-        import cvxpy as cp
-
+        """One cvxpy problem (every equality one sparse system in the decision columns), solved at the solver
+        boundary; ``values`` is None unless the status is SOLVED."""
         start = time.perf_counter()
         equalities = self._equalities  # every SOS constraint became "p - z^T Q z == 0" when it was added
         # columns in order: PSD blocks as vec(Q) of PSD variables, everything else as free scalars
@@ -204,6 +280,13 @@ class SosProgram:
                     vals.append(a)
                 rhs.append(-c)
                 k += 1
+        for coeffs, value in self._linear_equalities:
+            for j, a in coeffs.items():
+                rows.append(k)
+                cols.append(j)
+                vals.append(a)
+            rhs.append(value)
+            k += 1
         if k:
             a_mat = sps.csr_matrix((vals, (rows, cols)), shape=(k, self._columns))
             cons.append(a_mat @ u == np.asarray(rhs))

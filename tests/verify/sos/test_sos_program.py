@@ -145,3 +145,62 @@ def test_both_backends_certify_vanderpol(solver):
 def test_unknown_solver_rejected():
     with pytest.raises(ValueError):
         solvers.solve(None, replace(SolverOptions(), solver="mosek"))
+
+
+def test_sos_program_psatz_constraint_on_an_interval_and_on_the_circle():
+    """min t with t - x >= 0 on 1 - x^2 >= 0 is 1; min t with t - x - y >= 0 on x^2 + y^2 = 1 is sqrt(2)."""
+    from verify.sos.sos_program import AffinePolynomial, BasisChoice, SosProgram
+
+    v = ("x",)
+    x = Polynomial.variable(v, "x")
+    prog = SosProgram(v)
+    t, cols = prog.new_free([Polynomial.constant(v, 1)])
+    bases = BasisChoice(2, ((0,), (1,)), (("interval", ((0,),)),), ())
+    prog.add_psatz(t - AffinePolynomial.constant(x), bases, (("interval", 1 - x * x),))
+    prog.set_objective({cols[0]: 1.0}, "minimize")
+    out = prog.solve()
+    assert out.backend.status is SolveStatus.SOLVED and out.objective == pytest.approx(1.0, abs=1e-6)
+    v2 = ("x", "y")
+    x, y = Polynomial.variable(v2, "x"), Polynomial.variable(v2, "y")
+    prog = SosProgram(v2)
+    t, cols = prog.new_free([Polynomial.constant(v2, 1)])
+    circle = (("circle", x * x + y * y - 1),)
+    bases = BasisChoice(2, ((0, 0), (1, 0), (0, 1)), (), (("circle", ((0, 0),)),))
+    prog.add_psatz(t - AffinePolynomial.constant(x + y), bases, (), circle)
+    prog.set_objective({cols[0]: 1.0}, "minimize")
+    assert prog.solve().objective == pytest.approx(2**0.5, abs=1e-6)
+    # without the equality's multiplier t - x - y is no SOS for any t (no x^2 term for the x cross term)
+    prog = SosProgram(v2)
+    t, cols = prog.new_free([Polynomial.constant(v2, 1)])
+    prog.add_psatz(t - AffinePolynomial.constant(x + y), BasisChoice(2, bases.sigma0, (), ()))
+    prog.set_objective({cols[0]: 1.0}, "minimize")
+    assert prog.solve().values is None
+
+
+def test_sos_program_shared_coefficients_linear_equalities_and_gram_read_back():
+    """One V's coefficients enter two constraints (AffinePolynomial.linear); a linear equality pins them; the
+    Gram matrix read back reproduces the SOS polynomial; dyadic rounding is to the grid asked for."""
+    from verify.sos.sos_program import AffinePolynomial, SosProgram
+
+    v = ("x", "y")
+    x, y = Polynomial.variable(v, "x"), Polynomial.variable(v, "y")
+    terms = [x * x, x * y, y * y]
+    prog = SosProgram(v)
+    V, cols = prog.new_free(terms)
+    doubled = AffinePolynomial.linear(v, cols, [p.scale(2) for p in terms])
+    assert doubled.terms == V.scale(2).terms
+    gram, first = prog.new_gram(((1, 0), (0, 1)))
+    prog.add_zero(V - gram)  # V = z^T Q z, Q PSD
+    prog.add_linear_eq({cols[0]: 1.0, cols[2]: 1.0}, 1.0)  # trace 1
+    prog.add_linear_eq({cols[1]: 1.0}, 0.5)
+    prog.set_objective({cols[0]: 1.0}, "minimize")
+    out = prog.solve()
+    assert out.backend.status is SolveStatus.SOLVED
+    a, b, c = (float(out.values[j]) for j in cols)
+    assert a + c == pytest.approx(1.0, abs=1e-7) and b == pytest.approx(0.5, abs=1e-7)
+    assert a == pytest.approx((1 - 3**0.5 / 2) / 2, abs=1e-5)  # smallest a with a (1 - a) >= (b/2)^2: PSD binds
+    q = out.gram(first, 2)
+    assert q == pytest.approx(q.T) and q[0, 0] == pytest.approx(a, abs=1e-7) and 2 * q[0, 1] == pytest.approx(b)
+    assert np.linalg.eigvalsh(q).min() > -1e-7
+    assert all(r.denominator <= 2**10 for r in out.dyadic(cols, 10))
+    assert prog.new_gram(()) == (AffinePolynomial(v), -1)  # an empty basis is the zero polynomial

@@ -1,6 +1,7 @@
 """The polynomial common-Lyapunov search on the exact recast: a numeric V search, then certification.
 
-A V of the requested degree is searched numerically (:func:`v_search`, nothing trusted), rounded to
+A V of the requested degree is searched numerically (:func:`v_search`, one
+:class:`~verify.sos.sos_program.SosProgram`, nothing trusted), rounded to
 rationals, and the ``common_lyapunov`` claim for it is certified through :mod:`verify.sos` and
 :func:`proofs.checker.check_certificate`, together with the two sector ``inclusion`` certificates.
 """
@@ -11,16 +12,11 @@ import time
 from dataclasses import dataclass
 from fractions import Fraction
 
-import cvxpy as cp
-import numpy as np
-import scipy.sparse as sps
-
 from proofs.certificate import AngleRecast, Certificate, Claim, SystemSpec, certificate_to_json
 from proofs.checker import check_certificate
 from proofs.claims import CommonLyapunovClaimData, get_claim_kind
 from proofs.polynomial import Polynomial, monomials_up_to_degree
 from proofs.verdict import Verdict
-from verify.solvers import SolveStatus, solve
 from verify.sos.certify import (
     EPSILON_MAXIMIZE,
     CertificationResult,
@@ -29,8 +25,9 @@ from verify.sos.certify import (
     provenance_for,
     solve_obligation,
 )
-from verify.sos.program import SosOptions, _gram_block, _poly_column, _Rows, choose_bases
+from verify.sos.program import SosOptions, choose_bases
 from verify.sos.reductions import PsatzData
+from verify.sos.sos_program import AffinePolynomial, SosProgram
 
 from ..exact import to_fraction
 from .problem import FollowerProblem
@@ -38,10 +35,6 @@ from .recast import SOS_PARAMS, SOS_STATES, mode_fields, recast_residual, sector
 from .results import NonExistenceWitness, SosAttempt, SosRegion
 
 __all__ = ["PolynomialSearch", "polynomial_search", "v_search"]
-
-
-def _gram_rows(rows, basis, g):
-    return _gram_block(rows, basis, g)
 
 
 def _v_basis(variables, degree: int):
@@ -64,58 +57,35 @@ def v_search(fields, hyps, circle, variables, degree: int, solver):
     """Numeric search of V (degree ``degree``, shifted coordinates ``c -> 1 + c``): V - m SOS mod the circle,
     ``-grad V . f_q - t m`` = SOS + sum SOS*hyp + free*circle for every field; maximise t <= 1.
 
-    Returns ``(coefficients by monomial or None, t, raw status)``. Nothing here is trusted.
+    One :class:`~verify.sos.sos_program.SosProgram` (V's coefficients shared by every identity). Returns
+    ``(coefficients by monomial or None, t, raw status)``. Nothing here is trusted.
     """
     monos, basis = _v_basis(variables, degree)
     m_dist = sum((Polynomial.variable(variables, x) ** 2 for x in SOS_STATES), Polynomial.zero(variables))
-    coef, t = cp.Variable(len(basis)), cp.Variable()
-    cons = [t <= 1]
+    prog = SosProgram(variables)
+    V, coef = prog.new_free(basis)
+    t = prog.new_scalar()
+    prog.add_bounds(t, upper=1.0)
 
-    def identity(lins, const, with_t, hypotheses, name):
-        rows = _Rows()
+    def identity(p, lins, hypotheses, name):
         probe = sum(lins[1:], lins[0]) + m_dist
         bases = choose_bases(PsatzData(name, variables, probe, m_dist, tuple(hypotheses), (circle,)), SosOptions())
-        cols = [_poly_column(rows, p) for p in lins]
-        blocks = [(bases.sigma0, _gram_rows(rows, bases.sigma0, None))]
-        hd = dict(hypotheses)
-        blocks += [(b, _gram_rows(rows, b, hd[n])) for n, b in bases.multipliers]
-        frees = []
-        for _, b in bases.free:
-            rr, cc, vv = [], [], []
-            for k, mono in enumerate(b):
-                for beta, co in circle[1].items():
-                    rr.append(rows(tuple(x + y for x, y in zip(mono, beta, strict=True))))
-                    cc.append(k)
-                    vv.append(float(co))
-            frees.append((b, (rr, cc, vv)))
-        cr, cv = _poly_column(rows, const)
-        n = len(rows.index)
-        lin = np.zeros((n, len(basis)))
-        for k, (r_, v_) in enumerate(cols):
-            np.add.at(lin[:, k], r_, v_)
-        cvec = np.zeros(n)
-        np.add.at(cvec, cr, cv)
-        lhs = lin @ coef + (cvec * t if with_t else cvec)
-        rhs = []
-        for b, (r_, c_, v_) in blocks:
-            if b:
-                q = cp.Variable((len(b), len(b)), PSD=True)
-                rhs.append(sps.csr_matrix((v_, (r_, c_)), shape=(n, len(b) ** 2)) @ cp.vec(q, order="F"))
-        for b, (r_, c_, v_) in frees:
-            rhs.append(sps.csr_matrix((v_, (r_, c_)), shape=(n, len(b))) @ cp.Variable(len(b)))
-        return lhs == cp.sum(rhs)
+        prog.add_psatz(p, bases, hypotheses, (circle,))
 
-    cons.append(identity(basis, -m_dist, False, (), "V_positive"))
+    identity(V - m_dist, basis, (), "V_positive")
+    t_margin = AffinePolynomial.linear(variables, [t], [m_dist])
     for fq in fields:
         lies = [-(b.lie_derivative(fq, SOS_STATES)) for b in basis]
-        cons.append(identity(lies, -m_dist, True, hyps, "decrease"))
+        identity(AffinePolynomial.linear(variables, coef, lies) - t_margin, lies, hyps, "decrease")
     # scale: V >= m fixes the scale from below, a trace bound from above (else t grows with V)
-    squares = [k for k, m in enumerate(monos) if sum(m) == 2 and max(m) == 2]
-    cons.append(sum(coef[k] for k in squares) <= 1000)
-    res = solve(cp.Problem(cp.Maximize(t), cons), solver)
-    if res.status is not SolveStatus.SOLVED or t.value is None:
-        return None, None, res.raw_status
-    return dict(zip(monos, np.asarray(coef.value, dtype=float), strict=True)), float(t.value), res.raw_status
+    squares = [coef[k] for k, m in enumerate(monos) if sum(m) == 2 and max(m) == 2]
+    prog.add_linear_le(dict.fromkeys(squares, 1.0), 1000.0)
+    prog.set_objective({t: 1.0}, "maximize")
+    res = prog.solve(solver)
+    if res.values is None:
+        return None, None, res.backend.raw_status
+    return (dict(zip(monos, (float(res.values[j]) for j in coef), strict=True)), float(res.values[t]),
+            res.backend.raw_status)
 
 
 def _certify(claim, solver):
