@@ -222,7 +222,7 @@ def solve_psatz(data: PsatzData, objective: str, solver: SolverOptions, options:
     for name, basis, g in specs:  # sigma_0 and the multipliers, one Gram block per parity character
         if not basis:
             continue
-        gram, first = prog.new_gram(basis)
+        gram, first = prog.new_gram(basis, name)
         blocks.append((name, basis, first))
         identity = identity + (gram if g is None else gram.times(g))
         if name == "1" and tau is not None:  # sigma_0 = P + tau I: an interior solution survives rounding

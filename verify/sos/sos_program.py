@@ -160,7 +160,7 @@ class SosProgram:
     def __init__(self, variables: tuple[str, ...]) -> None:
         self.variables = tuple(variables)
         self._columns = 0
-        self._psd_blocks: list[tuple[int, int]] = []  # (first column, size): vec(Q) in column-major order
+        self._psd_blocks: list[tuple[int, int, str]] = []  # (first column, size, name): vec(Q), column-major
         self._equalities: list[AffinePolynomial] = []
         self._objective: dict[int, float] = {}
         self._sense = "minimize"
@@ -191,14 +191,15 @@ class SosProgram:
         """:math:`z^T Q z` with a new PSD Gram matrix :math:`Q` over ``basis`` (zero for an empty basis)."""
         return self.new_gram(basis)[0]
 
-    def new_gram(self, basis: Sequence[Monomial]) -> tuple[AffinePolynomial, int]:
+    def new_gram(self, basis: Sequence[Monomial], name: str = "") -> tuple[AffinePolynomial, int]:
         """:math:`z^T Q z` and the first column of :math:`\\mathrm{vec}(Q)` (column-major; read the solved
-        matrix back with :meth:`SosProgramResult.gram`); an empty basis gives zero and column -1."""
+        matrix back with :meth:`SosProgramResult.gram`); an empty basis gives zero and column -1. ``name``
+        names the PSD variable ``Q_<name>`` in the solver's problem."""
         n = len(basis)
         if n == 0:
             return AffinePolynomial(self.variables), -1
         first = self._new_columns(n * n)[0]
-        self._psd_blocks.append((first, n))
+        self._psd_blocks.append((first, n, name))
         terms: dict[Monomial, tuple[float, dict[int, float]]] = {}
         for i in range(n):
             for j in range(n):
@@ -256,12 +257,10 @@ class SosProgram:
         # columns in order: PSD blocks as vec(Q) of PSD variables, everything else as free scalars
         segments, cons, grams = [], [], []
         at = 0
-        for first, n in sorted(self._psd_blocks):
-            if n == 0:
-                continue
+        for first, n, name in sorted(self._psd_blocks):
             if first > at:
                 segments.append(cp.Variable(first - at))
-            q = cp.Variable((n, n), PSD=True)
+            q = cp.Variable((n, n), PSD=True, name=f"Q_{name}") if name else cp.Variable((n, n), PSD=True)
             grams.append(q)
             segments.append(cp.vec(q, order="F"))
             at = first + n * n
@@ -310,7 +309,7 @@ class SosProgram:
         goal = cp.Minimize(w @ u) if self._sense == "minimize" else cp.Maximize(w @ u)
         problem = cp.Problem(goal, cons)
         build = time.perf_counter() - start
-        sizes = {"columns": self._columns, "rows": k, "gram_sizes": [n for _, n in self._psd_blocks]}
+        sizes = {"columns": self._columns, "rows": k, "gram_sizes": [n for _, n, _ in self._psd_blocks]}
         result = solve(problem, options)
         if result.status is not SolveStatus.SOLVED or u.value is None:
             return SosProgramResult(result, None, None, build, sizes)
