@@ -331,3 +331,33 @@ def test_sbc_modes_sharing_nothing_not_recast(formation):
 def test_dwell_time_states_it_uses_the_linearisation(formation):
     r = sw.dwell_time(formation, modes=("q3",))
     assert "linearisation only" in r.lyapunov_functions and "not used" in r.lyapunov_functions
+
+
+def test_dual_interval_backend_encloses_value_and_gradient():
+    """The rigorous-Jacobian backend: forward-mode duals over intervals enclose f and grad f (analytic here)."""
+    import math
+
+    import mpmath
+
+    from verify.formation.switched.backends import Dual, DualIntervalBackend, IntervalBackend, interval_precision
+
+    x0, y0 = Fraction(3, 5), Fraction(-2, 7)
+    old = mpmath.iv.prec
+    with interval_precision(120):
+        assert mpmath.iv.prec == 120
+        B = DualIntervalBackend
+        one, zero = IntervalBackend.const(Fraction(1)), IntervalBackend.const(Fraction(0))
+        x = Dual(IntervalBackend.const(x0), (one, zero))
+        y = Dual(IntervalBackend.const(y0), (zero, one))
+        f = B.atan2(y, x) * B.sqrt(x) + B.sin(x) * B.cos(y) / (1 + x) - x**2
+        fx, fy = float(x0), float(y0)
+        r2 = fx * fx + fy * fy
+        value = math.atan2(fy, fx) * math.sqrt(fx) + math.sin(fx) * math.cos(fy) / (1 + fx) - fx * fx
+        d_x = (-fy / r2 * math.sqrt(fx) + math.atan2(fy, fx) / (2 * math.sqrt(fx))
+               + (math.cos(fx) * (1 + fx) - math.sin(fx)) * math.cos(fy) / (1 + fx) ** 2 - 2 * fx)
+        d_y = fx / r2 * math.sqrt(fx) - math.sin(fx) * math.sin(fy) / (1 + fx)
+        for enc, truth in ((f.val, value), (f.grad[0], d_x), (f.grad[1], d_y)):
+            assert enc.a <= truth + 1e-12 and truth - 1e-12 <= enc.b and enc.delta < 1e-20
+    assert mpmath.iv.prec == old  # restored on exit
+    with pytest.raises(ValueError):
+        x ** -1
