@@ -85,9 +85,9 @@ from proofs.formation_claims import AngleBandData, AngleBoundData, vertices
 from proofs.polynomial import Polynomial
 from proofs.verdict import Verdict
 
-from .domains import DOMAIN_BAND, ControllerResult, Region, reference_envelope, scan_band
 from .exact import arc_box
 from .internal import E, Envelope, InternalModel, OutputBox, sbc_internal_model
+from .kit import DOMAIN_BAND, ControllerResult, Region, reference_envelope, scan_band
 
 __all__ = ["LoopAssumptions", "Disturbance", "SampledResult", "SampledOptions", "robust_sbc_model",
            "certify_sampled_sbc", "certify_sampled", "loop_assumptions"]
