@@ -56,10 +56,6 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('verify.crosscheck.sweep.design', 'hybrid.config._clean_loc'),
         ('verify.formation.domains', 'hybrid.formation._toposort'),
         ('verify.formation.sampled', 'hybrid.formation._toposort'),
-        ('verify.formation.switched.polynomial_search', 'verify.sos.program._Rows'),
-        ('verify.formation.switched.polynomial_search', 'verify.sos.program._gram_block'),
-        ('verify.formation.switched.polynomial_search', 'verify.sos.program._poly_column'),
-        ('verify.roa', 'verify.sos.certify._chain'),
     },
     # to the kinds registries (issue 12 step 2)
     "dispatch": {

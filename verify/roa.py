@@ -29,6 +29,7 @@ from proofs.claims import (
 from proofs.exact_psd import gram_polynomial
 from proofs.polynomial import Polynomial
 from proofs.verdict import Verdict, Witness
+from verify.exact_rounding import significant_below
 from verify.solvers import SolverOptions, SolveStatus
 from verify.sos.certify import (
     CertificationResult,
@@ -37,7 +38,6 @@ from verify.sos.certify import (
     equilibrium_shift,
     obligation_data,
     reduction_chain,
-    round_down_rational,
 )
 from verify.sos.program import SosOptions, choose_bases, solve_psatz
 from verify.sos.reductions import PsatzData, power_of_two
@@ -191,7 +191,7 @@ def certify_roa_level(system: SystemSpec, V: Polynomial, level: Fraction, option
                       power: int | None = None, reuse=None) -> CertificationResult:
     """Certify the ``roa`` claim at one rational level."""
     power = power or roa_power(system, V, options.sos.multiplier_degree, distance_exponents(system, V))
-    eps = max(round_down_rational(float(level) * options.epsilon_relative), Fraction(1, 10**12))
+    eps = max(significant_below(float(level) * options.epsilon_relative), Fraction(1, 10**12))
     scaling = state_balancing(system, V) if options.balance_states else None
     return certify_claim(_roa_claim(system, V, level, power, scaling), options.solver, options.sos,
                          epsilons={"decrease": eps}, state_scaling=scaling, reuse=reuse, seed=options.seed)
@@ -322,7 +322,7 @@ def _largest_roa_level_fixed(system: SystemSpec, V: Polynomial, options: RoaOpti
     for backoff in options.backoffs if best_level is None else ():
         if len(attempts) >= options.max_attempts:
             break
-        level = round_down_rational(top * (1 - backoff), 7)
+        level = significant_below(top * (1 - backoff), 7)
         res = attempt(level)
         if res.verdict is Verdict.CERTIFIED:
             best, best_level = res, level
@@ -335,7 +335,7 @@ def _largest_roa_level_fixed(system: SystemSpec, V: Polynomial, options: RoaOpti
     while best_level is not None and len(attempts) < options.max_attempts:
         if (failed_above - float(best_level)) <= options.relative_tolerance * top:
             break
-        mid = round_down_rational((float(best_level) + failed_above) / 2, 7)
+        mid = significant_below((float(best_level) + failed_above) / 2, 7)
         if mid <= best_level:
             break
         res = attempt(mid)
@@ -398,14 +398,14 @@ def smallest_attracting_level(system: SystemSpec, V: Polynomial, outer_level: Fr
         return res
 
     # first: is anything below the outer level attracting?
-    candidate = round_down_rational(hi * (1 - 1e-3), 7)
+    candidate = significant_below(hi * (1 - 1e-3), 7)
     res = attempt(candidate)
     if res.verdict is not Verdict.CERTIFIED:
         return AttractingResult(Verdict.INCONCLUSIVE, None, outer_level, None, tuple(attempts),
                                 replace(total, total=time.perf_counter() - start), res.reason)
     best, best_level, hi = res, candidate, float(candidate)
     while len(attempts) < options.max_attempts and hi - lo > options.relative_tolerance * hi:
-        mid = round_down_rational((lo + hi) / 2, 7)
+        mid = significant_below((lo + hi) / 2, 7)
         if mid <= 0:
             break
         res = attempt(mid)

@@ -84,6 +84,7 @@ from proofs.checker import check_certificate
 from proofs.formation_claims import AngleBandData, AngleBoundData, vertices
 from proofs.polynomial import Polynomial
 from proofs.verdict import Verdict
+from verify.exact_rounding import near
 
 from .exact import arc_box
 from .internal import E, Envelope, InternalModel, OutputBox, sbc_internal_model
@@ -215,11 +216,8 @@ class SampledResult:
 
 # ------------------------------------------------------------------------------------------- the model
 def _short(x: float, up: bool) -> Fraction:
-    q = Fraction(x).limit_denominator(10**7)
-    step = Fraction(1, 10**7)
-    while (q < x) if up else (q > x):
-        q += step if up else -step
-    return q
+    """A short rational on the side ``up`` of ``x`` (best approximation with denominator <= 1e7, stepped)."""
+    return near(x, 10**7, up)
 
 
 @lru_cache(maxsize=256)

@@ -19,6 +19,7 @@ from proofs.checker import CheckResult, check_certificate
 from proofs.claims import Obligation, get_claim_kind
 from proofs.exact_psd import gram_polynomial, project_gram
 from proofs.verdict import Verdict
+from verify.exact_rounding import significant_below
 from verify.solvers import SolverOptions, SolveStatus, clarabel_backend, scs_backend
 from verify.sos.exact_projection import exact_correction
 from verify.sos.program import ProgramResult, SosOptions, solve_psatz
@@ -32,7 +33,7 @@ from verify.sos.reductions import (
 )
 
 __all__ = ["Timings", "ObligationAttempt", "CertificationResult", "obligation_data", "solve_obligation",
-           "certify_claim", "round_down_rational", "provenance_for", "EPSILON_MAXIMIZE", "reduction_chain",
+           "certify_claim", "provenance_for", "EPSILON_MAXIMIZE", "reduction_chain",
            "equilibrium_shift"]
 
 EPSILON_MAXIMIZE = "maximize"
@@ -83,26 +84,6 @@ class CertificationResult:
     reason: str = ""
     solver: str = ""
     solver_statuses: tuple[str, ...] = field(default_factory=tuple)
-
-
-def round_down_rational(x: float, digits: int = 3) -> Fraction:
-    """A short rational :math:`\\le x` (``digits`` significant decimal digits), for levels and epsilons."""
-    if x <= 0:
-        return Fraction(0)
-    f = Fraction(x)
-    scale = Fraction(10) ** (digits - 1 - _floor_log10(f))
-    return Fraction(int(f * scale), 1) / scale
-
-
-def _floor_log10(f: Fraction) -> int:
-    k = 0
-    while f >= 10:
-        f /= 10
-        k += 1
-    while f < 1:
-        f *= 10
-        k -= 1
-    return k
 
 
 def obligation_data(ob: Obligation, level_direction=None, n_states: int | None = None) -> PsatzData:
@@ -185,7 +166,7 @@ def solve_obligation(ob: Obligation, solver: SolverOptions, sos: SosOptions,
         if first.backend.status is not SolveStatus.SOLVED or first.objective is None or first.objective <= 0:
             why = first.message or f"no positive epsilon (max {first.objective})"
             return ObligationAttempt(ob.name, None, tuple(programs), why)
-        eps = round_down_rational(first.objective / 2)
+        eps = significant_below(first.objective / 2)
     result = solve_psatz(data, "margin" if eps is not None else "margin_epsilon", solver, sos, epsilon=eps or 0)
     programs.append(result)
     if eps is None and result.solution is not None and result.solution.epsilon <= 0:

@@ -19,6 +19,7 @@ import numpy as np
 
 from hybrid.formation import SBC, Formation
 from proofs.verdict import Verdict, Witness
+from verify.exact_rounding import on_grid
 
 from .backends import CasadiBackend
 from .enclosures import desired_bearing, enclose, goal_error
@@ -76,9 +77,9 @@ def _search(prob: FollowerProblem, mode: str, quantity: str, box: SearchBox, opt
             den = opts.denominator
             r = Fraction(x).limit_denominator(den)
             if r < Fraction(a):
-                r = Fraction(math.ceil(Fraction(a) * den), den)
+                r = on_grid(a, den, up=True)
             if r > Fraction(b):
-                r = Fraction(math.floor(Fraction(b) * den), den)
+                r = on_grid(b, den, up=False)
             point[n] = r
         if box.w_zero and "w" not in fixed:
             point["w"] = Fraction(0)

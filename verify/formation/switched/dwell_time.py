@@ -19,6 +19,7 @@ import numpy as np
 from hybrid.formation import Formation
 from proofs.exact_psd import ldl_psd
 from proofs.verdict import Verdict
+from verify.exact_rounding import on_grid
 from verify.lmi import lyapunov_equation_exact
 
 from ..exact import to_fraction
@@ -55,9 +56,8 @@ def _largest_proved(test: Callable[[Fraction], bool], hi: Fraction, steps: int =
 
 
 def _short(x: Fraction, up: bool) -> Fraction:
-    """A short rational bound of ``x`` (above if ``up``)."""
-    den = 10**9
-    return Fraction(math.ceil(x * den) if up else math.floor(x * den), den)
+    """A short rational bound of ``x`` (above if ``up``): the ``1e-9`` grid."""
+    return on_grid(x, 10**9, up)
 
 
 def _scaled(jac, scale: Fraction):

@@ -21,6 +21,7 @@ from hybrid.formation import SSC
 from proofs.certificate import Claim, SystemSpec
 from proofs.claims import InclusionClaimData
 from proofs.polynomial import Polynomial
+from verify.exact_rounding import on_grid
 
 from ..exact import to_fraction
 from .backends import FloatBackend
@@ -158,14 +159,6 @@ def recast_residual(prob: FollowerProblem, rc: SscRecast, samples: int = 8, seed
     return worst
 
 
-def _short_up(x: float, den: int = 1000) -> Fraction:
-    return Fraction(math.ceil(x * den), den)
-
-
-def _short_down(x: float, den: int = 1000) -> Fraction:
-    return Fraction(math.floor(x * den), den)
-
-
 def sector_claims(rc: SscRecast, region: SosRegion):
     """Two ``inclusion`` claims on the disc ``|e| <= e_l`` (states ``e_ik, e_jk``): ``Q >= Q_lo > 0`` and
     ``Q lam^2 + N^2 <= K^2 b^2 Q |e|^2``, i.e. ``|G(e)| <= K |e|`` -- the sector the main claim assumes."""
@@ -183,7 +176,7 @@ def sector_claims(rc: SscRecast, region: SosRegion):
             kmax = max(kmax, math.hypot(*g) / rad)
     if not qmin > 0:
         return None, None, None, "the SSC triangle degenerates on the region (Q <= 0)"
-    q_lo, K = _short_down(0.8 * qmin), _short_up(1.25 * kmax + 1e-3)
+    q_lo, K = on_grid(0.8 * qmin, 1000, up=False), on_grid(1.25 * kmax + 1e-3, 1000, up=True)
     zero = Polynomial.zero(names)
     system = SystemSpec(names, (), (zero, zero), (Fraction(0), Fraction(0)))
     inner = r2 - region.e_l**2
