@@ -266,3 +266,28 @@ def test_the_contract_itself(source, target, ok):
     """The rules are what the docstring says (a contract that allows everything would pass every test)."""
     MODULES.setdefault(source, ROOT / (source.replace(".", "/") + ".py"))
     assert _allowed(source, target) is ok
+
+
+@pytest.mark.parametrize(("snippet", "caught"), [
+    ("isinstance(c, SBC)", True),
+    ("isinstance(c, SBC | SSC)", True),
+    ("isinstance(c, (formation.SDoC, int))", True),
+    ("c.kind == 'SSC'", True),
+    ("ctrl.kind in ('SBC', 'SSC')", True),
+    ("'AutonNavig' != r.kind", True),
+    ("isinstance(c, str)", False),
+    ("design.kind == 'grid'", False),
+    ("CERTIFIERS[ctrl.kind]", False),
+])
+def test_the_dispatch_detector_catches_what_it_should(snippet, caught):
+    """A detector that sees nothing would let every dispatch through: it is tested on known snippets."""
+    tree = ast.parse(snippet)
+    assert any(_is_kind_test(n) for n in ast.walk(tree)) is caught
+
+
+def test_the_private_import_detector_resolves_relative_imports(tmp_path, monkeypatch):
+    """``from .domains import _short`` inside a package is a private cross-import, found through the resolver."""
+    monkeypatch.setitem(MODULES, "verify.formation.fake", ROOT / "verify" / "formation" / "fake.py")
+    node = ast.parse("from .domains import _short, certify_controllers").body[0]
+    assert _resolve("verify.formation.fake", node) == [("verify.formation.domains", "_short"),
+                                                       ("verify.formation.domains", "certify_controllers")]
