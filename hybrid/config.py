@@ -29,10 +29,7 @@ from . import schema
 from .errors import ConfigError
 from .expr import ExpressionError, parse_expression, parse_guard
 from .formation import (
-    SBC,
-    SSC,
     Assumptions,
-    AutonNavig,
     CircleObstacle,
     Estimation,
     Formation,
@@ -42,17 +39,16 @@ from .formation import (
     Reference,
     Robot,
     Rule,
-    SDoC,
     Sensors,
     Simulation,
     T,
     find_cycle,
-    ssc_point,
 )
 from .guards import guard_symbols
+from .kinds import KINDS, BuildContext, kind_of
 from .yaml_io import parse_yaml_mapping, read_yaml_mapping
 
-__all__ = ["ConfigError", "load_config", "load_config_text", "build_formation", "parse_angle"]
+__all__ = ["ConfigError", "load_config", "load_config_text", "build_formation", "parse_angle", "clean_loc"]
 
 _MAX_BYTES = 2_000_000
 
@@ -112,11 +108,12 @@ def load_config_text(text: str, file: str = "<string>", source: Path | None = No
 
 
 def _load_data(data: dict, file: str, source: Path | None) -> Formation:
-    known = list(schema.ConfigSpec.model_fields)
+    model = schema.config_spec()
+    known = list(model.model_fields)
     if not any(k in known for k in data):
         raise ConfigError(file, "", f"not a formcert config: no known top-level key (expected {', '.join(known)})")
     try:
-        spec = schema.ConfigSpec.model_validate(data)
+        spec = model.model_validate(data)
     except ValidationError as exc:
         problems = _schema_problems(exc.errors(), data)
         (key, reason), *more = problems
@@ -132,7 +129,7 @@ def _schema_problems(errors, data) -> list[tuple[str, str]]:
     merged: dict[str, list[str]] = {}
     for err in errors:
         loc = _trim_union(list(err["loc"]))
-        key = ".".join(str(p) for p in _named_loc(_clean_loc(loc), data))
+        key = ".".join(str(p) for p in _named_loc(clean_loc(loc), data))
         reason = _reason(err)
         if err.get("type") == "extra_forbidden":
             known = _known_keys(loc[:-1], data)
@@ -149,7 +146,7 @@ def _schema_problems(errors, data) -> list[tuple[str, str]]:
 
 def _trim_union(loc: list) -> list:
     """Drop the member tags pydantic appends inside a plain union (``reference.w.str``, ``...pose.2.float``)."""
-    model: typing.Any = schema.ConfigSpec
+    model: typing.Any = schema.config_spec()
     for n, part in enumerate(loc):
         nxt = _step(model, part)
         if nxt is None:
@@ -174,7 +171,7 @@ def _named_loc(loc: list, data) -> list:
 
 def _known_keys(loc: list, data) -> list[str]:
     """The field names the schema allows at ``loc`` (raw pydantic location, union tags included)."""
-    model: typing.Any = schema.ConfigSpec
+    model: typing.Any = schema.config_spec()
     node = data
     for part in loc:
         node = node.get(part) if isinstance(node, dict) else (node[part] if isinstance(node, list)
@@ -246,13 +243,18 @@ def parse_angle(value, key: str, fail, low: float | None = None) -> float:
     return rad
 
 
-_UNION_TAGS = {"controllers": {"SBC", "SSC", "SDoC", "AutonNavig"}, "obstacles": {"circle", "polygon"}}
+_OBSTACLE_TAGS = frozenset({"circle", "polygon"})
 
 
-def _clean_loc(loc) -> list:
-    """pydantic puts the discriminator value into the location (``controllers.SB12.SBC.k1``): drop it."""
+def clean_loc(loc) -> list:
+    """A pydantic error location without the union member's tag pydantic puts into it.
+
+    ``controllers.SB12.SBC.k1`` -> ``controllers.SB12.k1`` (the tags are the registered controller
+    kinds' names and the obstacle shapes).
+    """
     loc = list(loc)
-    if len(loc) > 2 and loc[0] in _UNION_TAGS and loc[2] in _UNION_TAGS[loc[0]]:
+    tags = {"controllers": KINDS.keys(), "obstacles": _OBSTACLE_TAGS}
+    if len(loc) > 2 and loc[0] in tags and loc[2] in tags[loc[0]]:
         del loc[2]
     return loc
 
@@ -353,6 +355,9 @@ def build_formation(spec: schema.ConfigSpec, file: str, source: Path | None = No
 
     # controllers ---------------------------------------------------------------------------------
     controllers = []
+    def angle(value, key):
+        return parse_angle(value, key, fail)
+
     for cname, c in spec.controllers.items():
         key = f"controllers.{cname}"
         with problems.item():
@@ -360,30 +365,9 @@ def build_formation(spec: schema.ConfigSpec, file: str, source: Path | None = No
                 fail(f"{key}.robot", f"unknown robot '{c.robot}'")
             if c.robot == reference.robot:
                 fail(f"{key}.robot", f"'{c.robot}' is the reference robot; it follows the reference inputs")
-            d = by_name[c.robot].d
-            if isinstance(c, schema.SBCSpec):
-                _check_leader(c.leader, c.robot, names, f"{key}.leader", fail)
-                _check_separation(c.l_d, d, sensors, f"{key}.l_d", fail)
-                controllers.append(SBC(cname, c.robot, c.leader, float(c.l_d),
-                                       parse_angle(c.psi_d, f"{key}.psi_d", fail), float(c.k1), float(c.k2)))
-            elif isinstance(c, schema.SSCSpec):
-                if c.leaders[0] == c.leaders[1]:
-                    fail(f"{key}.leaders", "the two leaders must be different robots")
-                for n, ld in enumerate(c.leaders):
-                    _check_leader(ld, c.robot, names, f"{key}.leaders.{n}", fail)
-                for n, ld in enumerate(c.l_d):
-                    _check_separation(ld, d, sensors, f"{key}.l_d.{n}", fail)
-                controllers.append(SSC(cname, c.robot, (c.leaders[0], c.leaders[1]),
-                                       (float(c.l_d[0]), float(c.l_d[1])), float(c.k1), c.side))
-            elif isinstance(c, schema.SDoCSpec):
-                _check_leader(c.leader, c.robot, names, f"{key}.leader", fail)
-                if c.obstacle not in obstacle_names:
-                    fail(f"{key}.obstacle", f"unknown obstacle '{c.obstacle}'")
-                _check_separation(c.l_d, d, sensors, f"{key}.l_d", fail)
-                controllers.append(SDoC(cname, c.robot, c.leader, c.obstacle, float(c.l_d), float(c.delta0),
-                                        float(c.k0), float(c.k1)))
-            else:
-                controllers.append(AutonNavig(cname, c.robot, float(c.speed), float(c.k)))
+            ctx = BuildContext(key, by_name[c.robot].d, sensors.r2, frozenset(names), frozenset(obstacle_names),
+                               fail, angle)
+            controllers.append(KINDS[c.type].build(cname, c, ctx))
 
     # the palette graph (every controller's leader -> follower edge) must be a DAG
     palette_edges = [(ld, c.robot) for c in controllers for ld in c.leaders]
@@ -456,27 +440,13 @@ def build_formation(spec: schema.ConfigSpec, file: str, source: Path | None = No
         clearance=float(spec.clearance),
     )
     with problems.item():
-        _check_triangles(formation, fail)
+        _check_goals(formation, fail)
     problems.raise_if_any()
     return formation
 
 
 def _opt(v):
     return None if v is None else float(v)
-
-
-def _check_leader(leader, robot, names, key, fail):
-    if leader not in names:
-        fail(key, f"unknown leader '{leader}'")
-    if leader == robot:
-        fail(key, f"robot '{robot}' cannot follow itself")
-
-
-def _check_separation(l_d, d, sensors, key, fail):
-    if not l_d > d:
-        fail(key, f"desired separation {l_d} must exceed the offset d = {d}")
-    if not l_d < sensors.r2:
-        fail(key, f"desired separation {l_d} is outside the sensing range r2 = {sensors.r2}")
 
 
 def _reference(spec: schema.ReferenceSpec, names, fail) -> Reference:
@@ -524,20 +494,14 @@ def _polygon_area(verts) -> float:
     return 0.5 * sum(x0 * y1 - x1 * y0 for (x0, y0), (x1, y1) in zip(verts, verts[1:] + verts[:1], strict=True))
 
 
-def _check_triangles(f: Formation, fail) -> None:
-    """Every SSC of every mode needs a strict triangle between its leaders and its desired separations."""
+def _check_goals(f: Formation, fail) -> None:
+    """Every controller of every mode needs a goal its leaders' desired places admit (SSC: a strict triangle
+    between its leaders and its desired separations; :meth:`hybrid.kinds.ControllerKind.goal_problem`)."""
     for mode in f.modes:
         shape = f.desired_shape(mode.name)
         for _, cname in mode.assignment:
             ctrl = f.controller(cname)
-            if not isinstance(ctrl, SSC):
-                continue
-            if not all(ld in shape for ld in ctrl.leaders):
-                continue  # a leader without a formation-defined place: nothing to check statically
-            ci, cj = shape[ctrl.leaders[0]], shape[ctrl.leaders[1]]
-            base = math.hypot(cj[0] - ci[0], cj[1] - ci[1])
-            a, b = ctrl.l_d
-            if ssc_point(ci, cj, ctrl.l_d, ctrl.side) is None:
-                fail(f"controllers.{cname}.l_d",
-                     f"desired separations {a} and {b} violate the strict triangle inequality with the "
-                     f"leaders' desired distance {base:.6g} in mode '{mode.name}'")
+            problem = kind_of(ctrl).goal_problem(ctrl, shape)
+            if problem is not None:
+                key, reason = problem
+                fail(f"controllers.{cname}.{key}", f"{reason} in mode '{mode.name}'")

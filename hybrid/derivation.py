@@ -25,43 +25,30 @@ from functools import cache, lru_cache
 
 import sympy as sp
 
-from .formation import SBC, SSC, AutonNavig, Formation, SDoC, T
+from .closed_loop import FollowerClosedLoop, exact_angle, exact_number, robot_inputs
+from .formation import Formation, T
+from .kinds import kind_of
 from .kinematics import (
     UNICYCLE,
     IOLinearization,
     Unicycle,
-    _edge,
     collapse_trig,
     edge_symbols,
     identity_residual,
     real,
     sbc_linearization,
-    sdoc_linearization,
     ssc_linearization,
     trig_normal_form,
 )
 
 __all__ = [
     "V_REF", "W_REF", "InternalDynamics", "sbc_internal_dynamics", "ssc_internal_dynamics",
-    "FollowerClosedLoop", "ModeClosedLoop", "FormationDerivation", "exact_angle",
+    "FollowerClosedLoop", "ModeClosedLoop", "FormationDerivation", "exact_angle", "exact_number",
 ]
 
 #: Reference robot inputs (functions of time, bounded parameters for the analysis).
 V_REF = real("v_ref")
 W_REF = real("omega_ref")
-
-
-def exact_angle(value: float) -> sp.Expr:
-    """A config angle (radians, float) as an exact multiple of pi when it is a whole 1/3600 degree."""
-    ratio = sp.Rational(value / float(sp.pi)).limit_denominator(648000)
-    if abs(float(ratio * sp.pi) - value) < 1e-12:
-        return ratio * sp.pi
-    return sp.nsimplify(value, rational=True)
-
-
-def exact_number(value: float) -> sp.Expr:
-    """A config float as the exact rational it was written as (``0.1`` -> ``1/10``)."""
-    return sp.nsimplify(value, rational=True)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -159,49 +146,6 @@ def ssc_internal_dynamics(model: Unicycle = UNICYCLE, law: IOLinearization | Non
 # closed loops of a formation's modes
 # ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class FollowerClosedLoop:
-    """One follower's closed loop in a mode, in terms of its leaders' inputs (symbols).
-
-    Attributes
-    ----------
-    states, rates
-        The follower's error states (outputs first, then ``e_theta``, then auxiliary bearings) and
-        their derived rates; ``rates`` use the leader-input symbols ``leader_inputs``.
-    v, w
-        The follower's control law in these states and the leader inputs.
-    leader_inputs
-        ``((v_i, omega_i), ...)`` symbols of each leader, in the controller's leader order.
-    eta
-        The perturbation of (14) for this follower: ``rate(e_theta) + (v_i/d) sin(e_theta)``.
-    params
-        Exogenous parameters (``gamma0_Rj`` for SDoC), empty otherwise.
-    supported
-        False for AutonNavig (no closed loop in the paper; ``v, w`` are free inputs).
-    """
-
-    robot: str
-    controller: str
-    kind: str
-    leaders: tuple[str, ...]
-    outputs: tuple[sp.Symbol, ...]
-    internal: sp.Symbol | None
-    auxiliary: tuple[sp.Symbol, ...]
-    params: tuple[sp.Symbol, ...]
-    rates: tuple[sp.Expr, ...]
-    v: sp.Expr
-    w: sp.Expr
-    leader_inputs: tuple[tuple[sp.Symbol, sp.Symbol], ...]
-    eta: sp.Expr | None
-    gains: tuple[tuple[str, float], ...]
-    d: float
-    supported: bool = True
-
-    @property
-    def states(self) -> tuple[sp.Symbol, ...]:
-        return (*self.outputs, *((self.internal,) if self.internal is not None else ()), *self.auxiliary)
-
-
-@dataclass(frozen=True)
 class ModeClosedLoop:
     """The closed loop of one mode as an explicit ODE (cascaded over the topological order).
 
@@ -275,10 +219,6 @@ class FormationDerivation:
         return tuple(self.derive(m.name) for m in self.formation.modes)
 
 
-def _inputs_of(robot: str) -> tuple[sp.Symbol, sp.Symbol]:
-    return real(f"v_{robot}"), real(f"omega_{robot}")
-
-
 @lru_cache(maxsize=64)
 def _derive_mode(formation: Formation, mode: str, model: Unicycle) -> ModeClosedLoop:
     ref = formation.reference.robot
@@ -318,84 +258,12 @@ def _derive_mode(formation: Formation, mode: str, model: Unicycle) -> ModeClosed
 
 def _follower_loop(ctrl, heading: dict[str, sp.Expr], d: sp.Expr, model: Unicycle,
                    d_float: float) -> FollowerClosedLoop:
-    robot = ctrl.robot
-    if isinstance(ctrl, AutonNavig) or not all(ld in heading for ld in ctrl.leaders):
-        v, w = _inputs_of(robot)
-        return FollowerClosedLoop(robot, ctrl.name, ctrl.kind, tuple(getattr(ctrl, "leaders", ())), (), None,
-                                  (), (), (), v, w, (), None, (), d_float, supported=False)
-    e_theta = real(f"e_theta_{robot}")
-    if isinstance(ctrl, SBC):
-        return _sbc_loop(ctrl, heading, d, model, e_theta, d_float)
-    if isinstance(ctrl, SSC):
-        return _ssc_loop(ctrl, heading, d, model, e_theta, d_float)
-    if isinstance(ctrl, SDoC):
-        return _sdoc_loop(ctrl, heading, d, model, e_theta, d_float)
-    raise TypeError(f"unknown controller {ctrl!r}")
-
-
-def _sbc_loop(ctrl: SBC, heading, d, model, e_theta, d_float) -> FollowerClosedLoop:
-    i, j = ctrl.leader, ctrl.robot
-    law = sbc_linearization(model=model)
-    g = edge_symbols("i", "j")
-    e_l, e_psi = real(f"e_l_{i}_{j}"), real(f"e_psi_{i}_{j}")
-    k1, k2 = exact_number(ctrl.k1), exact_number(ctrl.k2)
-    l_d, psi_d = exact_number(ctrl.l_d), exact_angle(ctrl.psi_d)
-    vi, wi = _inputs_of(i)
-    th_i = -heading[i]
-    s_sym, b_sym = law.targets
-    sub = {g.l: l_d - e_l, g.psi: psi_d - e_psi, g.theta_i: th_i, g.theta_j: th_i - e_theta,
-           g.v_i: vi, g.w_i: wi, g.d: d, s_sym: k1 * e_l, b_sym: k2 * e_psi}
-    v, w = law.v.xreplace(sub), law.w.xreplace(sub)
-    # the outputs' closed loop is exactly the assigned rates (checked by hybrid.claims 'eq5-exact')
-    rates = (-k1 * e_l, -k2 * e_psi, wi - w)
-    eta = rates[2] + vi / d * sp.sin(e_theta)
-    return FollowerClosedLoop(j, ctrl.name, "SBC", (i,), (e_l, e_psi), e_theta, (), (), rates, v, w,
-                              ((vi, wi),), eta, (("k1", ctrl.k1), ("k2", ctrl.k2)), d_float)
-
-
-def _ssc_loop(ctrl: SSC, heading, d, model, e_theta, d_float) -> FollowerClosedLoop:
-    (i, j), k = ctrl.leaders, ctrl.robot
-    law = ssc_linearization(model=model)
-    a, b = edge_symbols("i", "k"), edge_symbols("j", "k")
-    e1, e2 = real(f"e_l_{i}_{k}"), real(f"e_l_{j}_{k}")
-    psi1, psi2 = real(f"psi_{i}_{k}"), real(f"psi_{j}_{k}")
-    k1 = exact_number(ctrl.k1)
-    l1, l2 = (exact_number(x) for x in ctrl.l_d)
-    (vi, wi), (vj, wj) = _inputs_of(i), _inputs_of(j)
-    th_i, th_j = -heading[i], -heading[j]
-    th_k = th_i - e_theta
-    s1, s2 = law.targets
-    sub = {a.l: l1 - e1, b.l: l2 - e2, a.psi: psi1, b.psi: psi2, a.theta_i: th_i, b.theta_i: th_j,
-           a.theta_j: th_k, a.v_i: vi, b.v_i: vj, a.w_i: wi, b.w_i: wj, a.d: d, s1: k1 * e1, s2: k1 * e2}
-    v, w = law.v.xreplace(sub), law.w.xreplace(sub)
-    ea, eb = _edge("i", "k", model=model), _edge("j", "k", model=model)
-    inputs = {a.v_j: v, a.w_j: w}
-    psi1_rate = ea.psi_dot.xreplace(inputs).xreplace(sub)
-    psi2_rate = eb.psi_dot.xreplace(inputs).xreplace(sub)
-    rates = (-k1 * e1, -k1 * e2, wi - w, psi1_rate, psi2_rate)
-    eta = rates[2] + vi / d * sp.sin(e_theta)
-    return FollowerClosedLoop(k, ctrl.name, "SSC", (i, j), (e1, e2), e_theta, (psi1, psi2), (), rates, v, w,
-                              ((vi, wi), (vj, wj)), eta, (("k1", ctrl.k1),), d_float)
-
-
-def _sdoc_loop(ctrl: SDoC, heading, d, model, e_theta, d_float) -> FollowerClosedLoop:
-    i, j = ctrl.leader, ctrl.robot
-    law = sdoc_linearization(model=model)
-    g = edge_symbols("i", "j")
-    th0 = real("theta_0")
-    e_l, e_delta, psi = real(f"e_l_{i}_{j}"), real(f"e_delta_{j}"), real(f"psi_{i}_{j}")
-    gamma0 = real(f"gamma0_{j}")
-    k0, k1 = exact_number(ctrl.k0), exact_number(ctrl.k1)
-    vi, wi = _inputs_of(i)
-    th_i = -heading[i]
-    th_j = th_i - e_theta
-    s1, s0 = law.targets
-    sub = {g.l: exact_number(ctrl.l_d) - e_l, g.psi: psi, g.theta_i: th_i, g.theta_j: th_j, th0: gamma0 + th_j,
-           g.v_i: vi, g.w_i: wi, g.d: d, s1: k1 * e_l, s0: k0 * e_delta}
-    v, w = law.v.xreplace(sub), law.w.xreplace(sub)
-    edge = _edge("i", "j", model=model)
-    psi_rate = edge.psi_dot.xreplace({g.v_j: v, g.w_j: w}).xreplace(sub)
-    rates = (-k1 * e_l, -k0 * e_delta, wi - w, psi_rate)
-    eta = rates[2] + vi / d * sp.sin(e_theta)
-    return FollowerClosedLoop(j, ctrl.name, "SDoC", (i,), (e_l, e_delta), e_theta, (psi,), (gamma0,), rates, v, w,
-                              ((vi, wi),), eta, (("k0", ctrl.k0), ("k1", ctrl.k1)), d_float)
+    """The kind's closed loop of ``ctrl``, or free inputs when it has none or a leader has no place yet."""
+    loop = None
+    if all(ld in heading for ld in ctrl.leaders):
+        loop = kind_of(ctrl).closed_loop(ctrl, heading, d, model, d_float)
+    if loop is not None:
+        return loop
+    v, w = robot_inputs(ctrl.robot)
+    return FollowerClosedLoop(ctrl.robot, ctrl.name, ctrl.kind, tuple(ctrl.leaders), (), None, (), (), (), v, w, (),
+                              None, (), d_float, supported=False)

@@ -22,10 +22,16 @@ from pathlib import Path
 
 import sympy as sp
 
+from .kinds import kind_of
+from .kinds.navigation import AutonNavig
+from .kinds.sbc import SBC
+from .kinds.sdoc import SDoC
+from .kinds.ssc import SSC, ssc_point
+
 __all__ = [
     "Robot", "SBC", "SSC", "SDoC", "AutonNavig", "Controller", "CircleObstacle", "PolygonObstacle",
     "Obstacle", "Sensors", "Reference", "Mode", "Rule", "Assumptions", "Estimation", "Hold", "Simulation", "Formation",
-    "T",
+    "T", "ssc_point", "toposort", "find_cycle",
 ]
 
 #: The time symbol of reference-input expressions.
@@ -47,71 +53,7 @@ class Robot:
     initial_set: tuple[float, float, float] = (0.005, 0.005, math.radians(0.5))
 
 
-@dataclass(frozen=True)
-class SBC:
-    """Separation-bearing control ``SB_ijC``: ``robot`` keeps ``l_d`` and ``psi_d`` from ``leader``."""
-
-    name: str
-    robot: str
-    leader: str
-    l_d: float
-    psi_d: float  # [rad]
-    k1: float
-    k2: float
-    kind: str = field(default="SBC", init=False)
-
-    @property
-    def leaders(self) -> tuple[str, ...]:
-        return (self.leader,)
-
-
-@dataclass(frozen=True)
-class SSC:
-    """Separation-separation control ``S_ikS_jkC``: ``robot`` keeps ``l_d[0]``, ``l_d[1]`` from two leaders."""
-
-    name: str
-    robot: str
-    leaders: tuple[str, str]
-    l_d: tuple[float, float]
-    k1: float
-    side: str = "left"
-    kind: str = field(default="SSC", init=False)
-
-
-@dataclass(frozen=True)
-class SDoC:
-    """Separation and distance-to-obstacle control: ``l_d`` from ``leader``, ``delta0`` from ``obstacle``."""
-
-    name: str
-    robot: str
-    leader: str
-    obstacle: str
-    l_d: float
-    delta0: float
-    k0: float
-    k1: float
-    kind: str = field(default="SDoC", init=False)
-
-    @property
-    def leaders(self) -> tuple[str, ...]:
-        return (self.leader,)
-
-
-@dataclass(frozen=True)
-class AutonNavig:
-    """Autonomous navigation: no leader is seen; drive at ``speed`` towards the last estimate of one."""
-
-    name: str
-    robot: str
-    speed: float
-    k: float
-    kind: str = field(default="AutonNavig", init=False)
-
-    @property
-    def leaders(self) -> tuple[str, ...]:
-        return ()
-
-
+#: The shipped controller kinds (their dataclasses live in :mod:`hybrid.kinds`, re-exported here).
 Controller = SBC | SSC | SDoC | AutonNavig
 
 
@@ -294,14 +236,15 @@ class Formation:
 
     def topological_order(self, mode: str) -> tuple[str, ...]:
         """Robots of ``mode`` ordered so that every leader comes before its followers."""
-        return _toposort([r.name for r in self.robots], self.edges(mode))
+        return toposort([r.name for r in self.robots], self.edges(mode))
 
     def desired_shape(self, mode: str | None = None) -> dict[str, tuple[float, float]]:
         """Desired steady-state centres of every robot in the reference robot's frame.
 
         The steady state assumed is straight-line motion with all headings equal (``e_theta = 0``),
-        the equilibrium of the internal dynamics when ``w = 0``. Robots under AutonNavig or SDoC
-        are left out (they have no formation-defined place).
+        the equilibrium of the internal dynamics when ``w = 0``. A robot whose controller defines no
+        goal from its leaders (AutonNavig, SDoC: :meth:`hybrid.kinds.ControllerKind.desired_point`), or
+        whose leaders have no place, is left out.
         """
         mode = mode or self.desired_mode
         pos: dict[str, tuple[float, float]] = {self.reference.robot: (0.0, 0.0)}
@@ -309,33 +252,21 @@ class Formation:
             if robot == self.reference.robot:
                 continue
             ctrl = self.controller(self.mode(mode).controller_of(robot))
-            d = self.robot(robot).d
-            if isinstance(ctrl, SBC) and ctrl.leader in pos:
-                cx, cy = pos[ctrl.leader]
-                px, py = cx + ctrl.l_d * math.cos(ctrl.psi_d), cy + ctrl.l_d * math.sin(ctrl.psi_d)
-                pos[robot] = (px - d, py)
-            elif isinstance(ctrl, SSC) and all(ld in pos for ld in ctrl.leaders):
-                p = ssc_point(pos[ctrl.leaders[0]], pos[ctrl.leaders[1]], ctrl.l_d, ctrl.side)
-                if p is not None:
-                    pos[robot] = (p[0] - d, p[1])
+            leaders = {ld: (*pos[ld], 0.0) for ld in ctrl.leaders if ld in pos}
+            p = kind_of(ctrl).desired_point(ctrl, leaders)
+            if p is not None:
+                pos[robot] = (p[0] - self.robot(robot).d, p[1])
         return pos
 
 
-def ssc_point(ci, cj, l_d, side: str) -> tuple[float, float] | None:
-    """The point at distances ``l_d`` from centres ``ci`` and ``cj`` on the given side, or None."""
-    dx, dy = cj[0] - ci[0], cj[1] - ci[1]
-    base = math.hypot(dx, dy)
-    a, b = l_d
-    if base <= 0 or not (abs(a - b) < base < a + b):
-        return None
-    along = (a * a - b * b + base * base) / (2 * base)
-    h = math.sqrt(max(a * a - along * along, 0.0))
-    ux, uy = dx / base, dy / base
-    sign = 1.0 if side == "left" else -1.0
-    return (ci[0] + along * ux - sign * h * uy, ci[1] + along * uy + sign * h * ux)
+def toposort(nodes: list[str], edges) -> tuple[str, ...]:
+    """``nodes`` ordered so that every edge ``(a, b)`` has ``a`` before ``b`` (Kahn; ties in ``nodes`` order).
 
-
-def _toposort(nodes: list[str], edges) -> tuple[str, ...]:
+    Raises
+    ------
+    ValueError
+        The graph has a cycle.
+    """
     indeg = {n: 0 for n in nodes}
     succ: dict[str, list[str]] = {n: [] for n in nodes}
     for a, b in edges:

@@ -2,7 +2,7 @@
 
 The style follows :mod:`sympy.physics.mechanics`: a derivation object is built from symbols, one verb
 (:meth:`~EdgeGeometry.derive`) does the work, and the results are frozen dataclasses whose fields are
-sympy expressions. Nothing here knows the paper's printed formulas; :mod:`hybrid.claims` compares them
+sympy expressions. Nothing here knows the paper's printed formulas; :mod:`hybrid.paper_claims` compares them
 with what is derived here.
 
 Geometry (the coordinator's convention, :data:`COORDINATOR`): the follower's controlled point is
@@ -32,7 +32,7 @@ from sympy.simplify.fu import TR10i
 
 __all__ = [
     "Convention", "COORDINATOR", "Unicycle", "UNICYCLE", "EdgeSymbols", "edge_symbols",
-    "OutputKinematics", "EdgeGeometry", "ObstacleDistance", "DistanceKinematics",
+    "OutputKinematics", "EdgeGeometry", "edge_kinematics", "ObstacleDistance", "DistanceKinematics",
     "IOLinearization", "InputOutputLinearization", "sbc_linearization", "ssc_linearization",
     "sdoc_linearization", "trig_normal_form", "identity_residual", "numeric_residual", "real",
     "collapse_trig",
@@ -522,15 +522,16 @@ def _collapse_rational(expr: sp.Expr, inputs: Sequence[sp.Symbol]) -> sp.Expr:
 # the three controllers, generic symbols
 # ------------------------------------------------------------------------------------------------
 @cache
-def _edge(leader: str, follower: str, convention: Convention = COORDINATOR,
-          model: Unicycle = UNICYCLE) -> OutputKinematics:
+def edge_kinematics(leader: str, follower: str, convention: Convention = COORDINATOR,
+                    model: Unicycle = UNICYCLE) -> OutputKinematics:
+    """The derived rates of ``l`` and ``psi`` of the edge ``leader -> follower`` (generic symbols, cached)."""
     return EdgeGeometry(edge_symbols(leader, follower), convention, model).derive()
 
 
 @cache
 def sbc_linearization(convention: Convention = COORDINATOR, model: Unicycle = UNICYCLE) -> IOLinearization:
     """SB_ijC: outputs ``(l_ij, psi_ij)``, targets ``(s_ij, b_ij)``."""
-    e = _edge("i", "j", convention, model)
+    e = edge_kinematics("i", "j", convention, model)
     s = e.symbols
     return InputOutputLinearization(
         "SBC", ("l", "psi"), (e.l_dot, e.psi_dot), (s.v_j, s.w_j), (real("s_ij"), real("b_ij")),
@@ -541,7 +542,7 @@ def sbc_linearization(convention: Convention = COORDINATOR, model: Unicycle = UN
 @cache
 def ssc_linearization(model: Unicycle = UNICYCLE) -> IOLinearization:
     """S_ikS_jkC: outputs ``(l_ik, l_jk)``, targets ``(s_ik, s_jk)``."""
-    a, b = _edge("i", "k", COORDINATOR, model), _edge("j", "k", COORDINATOR, model)
+    a, b = edge_kinematics("i", "k", COORDINATOR, model), edge_kinematics("j", "k", COORDINATOR, model)
     sa, sb = a.symbols, b.symbols
     return InputOutputLinearization(
         "SSC", ("l_ik", "l_jk"), (a.l_dot, b.l_dot), (sa.v_j, sa.w_j), (real("s_ik"), real("s_jk")),
@@ -552,7 +553,7 @@ def ssc_linearization(model: Unicycle = UNICYCLE) -> IOLinearization:
 @cache
 def sdoc_linearization(model: Unicycle = UNICYCLE) -> IOLinearization:
     """SDoC: outputs ``(l_ij, delta)``, targets ``(s_ij, s_0j)``."""
-    e = _edge("i", "j", COORDINATOR, model)
+    e = edge_kinematics("i", "j", COORDINATOR, model)
     dist = ObstacleDistance(e.symbols, model).derive()
     s = e.symbols
     return InputOutputLinearization(

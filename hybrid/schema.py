@@ -2,7 +2,8 @@
 
 This module only says what a well-formed file looks like; cross-field rules (the graph is a DAG,
 leaders exist, triangle inequalities, ...) live in :mod:`hybrid.config`, and the frozen model the
-rest of formcert consumes lives in :mod:`hybrid.formation`.
+rest of formcert consumes lives in :mod:`hybrid.formation`. A controller entry is the spec model of its
+kind's module in :mod:`hybrid.kinds`; the ``controllers`` union is assembled from the registry.
 
 Units: lengths in metres, times in seconds, **angles in degrees** (converted to radians on load). An
 angle may also be written with an explicit unit, ``"2.0944 rad"`` or ``"120 deg"``; a bare number that
@@ -16,29 +17,27 @@ generated from them (``scripts/config_reference.py``; ``--check`` in the test su
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+import functools
+from typing import Annotated, Literal, Union
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, StrictStr
+from pydantic import BaseModel, Field, StrictInt, StrictStr, create_model  # noqa: F401 (BaseModel re-exported)
 
-Number = float  # strict mode: int or float, never bool or str; NaN and inf are refused
-Positive = Annotated[Number, Field(gt=0)]
-NonNegative = Annotated[Number, Field(ge=0)]
-Name = Annotated[StrictStr, Field(pattern=r"^[A-Za-z][A-Za-z0-9_]*$", max_length=40)]
-ExprText = StrictStr | float
-#: an angle with an explicit unit: ``"120 deg"``, ``"2.0944 rad"`` (a bare number is in degrees)
-ANGLE_TEXT_PATTERN = r"^\s*[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?\s*(deg|rad)\s*$"
-AngleText = Annotated[StrictStr, Field(pattern=ANGLE_TEXT_PATTERN)]
-Angle = Number | AngleText
+from .kinds import KINDS
+from .schema_fields import (  # noqa: F401 (ANGLE_TEXT_PATTERN, AngleText re-exported for the loader and docs)
+    ANGLE_TEXT_PATTERN,
+    Angle,
+    AngleText,
+    ExprText,
+    Name,
+    NonNegative,
+    Number,
+    Positive,
+    StrictModel,
+    doc_field,
+)
 
-
-def _f(description: str, unit: str | None = None, **kw):
-    """A field with its documentation (and unit) for the generated reference."""
-    extra = {"unit": unit} if unit else None
-    return Field(description=description, json_schema_extra=extra, **kw)
-
-
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
+_f = doc_field  # short: every field of the schema is documented
+_Strict = StrictModel
 
 
 class RobotSpec(_Strict):
@@ -87,57 +86,14 @@ class ReferenceSpec(_Strict):
         "piecewise-constant inputs instead of v/w expressions", default=None)
 
 
-class SBCSpec(_Strict):
-    """Separation-bearing control (SBC, eqs. (2)-(5)): the follower keeps l and psi to one leader."""
-
-    type: Literal["SBC"] = _f("controller kind")
-    robot: Name = _f("the follower's id")
-    leader: Name = _f("the leader's id")
-    l_d: Positive = _f("desired separation l^d from the leader's centre to the follower's camera", "m")
-    psi_d: Angle = _f("desired bearing psi^d of the follower's camera, counter-clockwise from the leader's heading",
-                      "deg")
-    k1: Positive = _f("separation gain (s = k1 (l^d - l))", "1/s")
-    k2: Positive = _f("bearing gain (b = k2 (psi^d - psi))", "1/s")
+def _controller_union(specs: tuple[type, ...]):
+    """A ``controllers`` entry: one of the kinds' spec models, selected by its ``type``."""
+    return Annotated[Union[specs], Field(discriminator="type")]  # noqa: UP007 (a union built from a tuple)
 
 
-class SSCSpec(_Strict):
-    """Separation-separation control (SSC, eqs. (6)-(8)): the follower keeps l to two leaders."""
-
-    type: Literal["SSC"] = _f("controller kind")
-    robot: Name = _f("the follower's id")
-    leaders: Annotated[list[Name], Field(min_length=2, max_length=2)] = _f("the two leaders' ids [i, j]")
-    l_d: Annotated[list[Positive], Field(min_length=2, max_length=2)] = _f(
-        "desired separations [l_ik^d, l_jk^d] to the two leaders", "m")
-    k1: Positive = _f("separation gain of both outputs", "1/s")
-    # Which of the two mirror solutions is desired
-    side: Literal["left", "right"] = _f(
-        "which of the two mirror solutions is desired: the follower's camera lies to the left or the right of "
-        "the directed line from leaders[0] to leaders[1]", default="left")
-
-
-class SDoCSpec(_Strict):
-    """Separation and distance-to-obstacle control (SDoC, eqs. (9)-(12))."""
-
-    type: Literal["SDoC"] = _f("controller kind")
-    robot: Name = _f("the follower's id")
-    leader: Name = _f("the leader's id")
-    obstacle: Name = _f("the obstacle's name (a key of 'obstacles')")
-    l_d: Positive = _f("desired separation to the leader", "m")
-    delta0: Positive = _f("distance to keep from the obstacle", "m")
-    k0: Positive = _f("obstacle-distance gain", "1/s")
-    k1: Positive = _f("separation gain", "1/s")
-
-
-class AutonNavigSpec(_Strict):
-    """Autonomous navigation: drive towards the nearest leader until it is in sensing range."""
-
-    type: Literal["AutonNavig"] = _f("controller kind")
-    robot: Name = _f("the robot's id")
-    speed: Positive = _f("constant speed", "m/s")
-    k: Positive = _f("heading gain", "1/s")
-
-
-ControllerSpec = Annotated[SBCSpec | SSCSpec | SDoCSpec | AutonNavigSpec, Field(discriminator="type")]
+#: The spec models of the kinds registered when this module was imported (the shipped kinds).
+_SHIPPED_SPECS = tuple(kind.spec for kind in KINDS.values())
+ControllerSpec = _controller_union(_SHIPPED_SPECS)
 
 
 class CircleObstacle(_Strict):
@@ -240,3 +196,21 @@ class ConfigSpec(_Strict):
     assumptions: AssumptionSpec = _f("the bounds on the reference inputs every certificate assumes")
     simulation: SimulationSpec = _f("simulation settings", default=SimulationSpec())
     clearance: NonNegative = _f("free space required between any two robots' bodies", "m", default=0.1)
+
+
+def config_spec() -> type[ConfigSpec]:
+    """The config model for the controller kinds registered now.
+
+    :class:`ConfigSpec` itself for the shipped kinds; a kind registered later (``hybrid.kinds.register``)
+    gets a subclass whose ``controllers`` union includes it (built once per set of kinds).
+    """
+    specs = tuple(kind.spec for kind in KINDS.values())
+    return ConfigSpec if specs == _SHIPPED_SPECS else _extended_config_spec(specs)
+
+
+@functools.cache
+def _extended_config_spec(specs: tuple[type, ...]) -> type[ConfigSpec]:
+    base = ConfigSpec.model_fields["controllers"]
+    field = _f(base.description)
+    return create_model("ConfigSpec", __base__=ConfigSpec, __doc__=ConfigSpec.__doc__,
+                        controllers=(Annotated[dict[Name, _controller_union(specs)], Field(min_length=0)], field))

@@ -16,7 +16,7 @@
 #
 # Every numbered formula and theorem of Fierro, Das, Kumar and Ostrowski, *Hybrid Control of
 # Formations of Robots*, is treated as a hypothesis and checked against the sympy derivation in
-# `hybrid/derivation.py` / `hybrid/kinematics.py` (`hybrid.claims.build_claims`), for the paper's
+# `hybrid/derivation.py` / `hybrid/kinematics.py` (`hybrid.paper_claims.build_claims`), for the paper's
 # Section 4 example `examples/three_robots.yaml`. Each claim is *confirmed*, *refuted* (with a
 # counterexample) or *conditional* (with the condition under which it holds).
 #
@@ -29,7 +29,7 @@ from pathlib import Path
 
 import hybrid
 import hybrid.formation
-from hybrid.claims import build_claims
+from hybrid.paper_claims import build_claims
 from hybrid.config import load_config
 
 ROOT = Path(hybrid.__file__).resolve().parents[1]
@@ -46,7 +46,7 @@ print(f"{len(claims)} claims in {time.perf_counter() - t0:.1f} s")
 # The derivations are only meaningful under one set of conventions; formcert states them once, in
 # the docstring of `hybrid/formation.py` (quoted verbatim below). Under these the paper's control
 # laws (2)–(3), (6)–(7) and (10)–(11) hold *exactly*; under the other conventions tried
-# (`hybrid.claims.convention_residuals`) they do not.
+# (`hybrid.paper_claims.convention_residuals`) they do not.
 
 # %%
 conventions = hybrid.formation.__doc__.split("Conventions", 1)[1]

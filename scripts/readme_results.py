@@ -12,7 +12,7 @@ The README's section is everything between ``<!-- results:begin -->`` and ``<!--
 the other exactly (``tests/test_notebooks.py`` checks that they agree and that the cheap part, the
 claims table, matches a fresh derivation).
 
-Sections: the claims table of the paper (``hybrid.claims.build_claims`` on examples/three_robots.yaml,
+Sections: the claims table of the paper (``hybrid.paper_claims.build_claims`` on examples/three_robots.yaml,
 as in ``notebooks/01_derivations.py``), the composition table and the prepares graph
 (``verify.composition.check_composition`` with the switched-stability verdicts, as in
 ``notebooks/04_composition.py``), Theorem 2.1's certified bound for the Fig. 8 controller
@@ -33,8 +33,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from hybrid.claims import build_claims  # noqa: E402
 from hybrid.config import load_config  # noqa: E402
+from hybrid.paper_claims import build_claims  # noqa: E402
 
 THREE = "examples/three_robots.yaml"
 SBC_EXPERIMENT = "examples/sbc_experiment.yaml"

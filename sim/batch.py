@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hybrid.formation import CircleObstacle, Formation, _toposort
+from hybrid.formation import CircleObstacle, Formation, toposort
 from hybrid.provenance import versions
 
 from . import ekf as ekf_mod
@@ -174,7 +174,7 @@ class _Plan:
         self.followers = list(self.supervisor.followers)
         self.follower_pos = {n: f for f, n in enumerate(self.followers)}
         palette_edges = [(ld, c.robot) for c in formation.controllers for ld in c.leaders]
-        self.order = [r for r in _toposort(names, palette_edges) if r != formation.reference.robot]
+        self.order = [r for r in toposort(names, palette_edges) if r != formation.reference.robot]
         pairs = ekf_pairs(formation, self.followers)
         self.pairs = pairs
         self.pair_index = {p: k for k, p in enumerate(pairs)}

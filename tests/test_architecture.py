@@ -50,20 +50,9 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
     # sim/montecarlo + certified_regions move up to verify/crosscheck (issue 12 step 1)
     "floor": set(),
     # made public or moved behind a shared kit (issue 12 steps 2-4)
-    "private": {
-        ('hybrid.derivation', 'hybrid.kinematics._edge'),
-        ('sim.batch', 'hybrid.formation._toposort'),
-        ('verify.crosscheck.sweep.design', 'hybrid.config._clean_loc'),
-        ('verify.formation.domains', 'hybrid.formation._toposort'),
-        ('verify.formation.sampled', 'hybrid.formation._toposort'),
-    },
+    "private": set(),
     # to the kinds registries (issue 12 step 2)
     "dispatch": {
-        ('hybrid.claims', ''),
-        ('hybrid.config', ''),
-        ('hybrid.derivation', ''),
-        ('hybrid.formation', ''),
-        ('hybrid.numeric', ''),
         ('verify.formation.sampled', ''),
         ('verify.formation.switched.candidate18', ''),
         ('verify.formation.switched.enclosures', ''),

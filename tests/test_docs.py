@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from hybrid import schema
+from hybrid.kinds import KINDS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,8 +38,10 @@ def test_config_reference_is_current():
 
 
 def _models():
-    return [m for m in vars(schema).values() if isinstance(m, type) and issubclass(m, schema.BaseModel)
-            and m.__module__ == schema.__name__ and not m.__name__.startswith("_")]
+    """The schema's models and every registered controller kind's entry model."""
+    own = [m for m in vars(schema).values() if isinstance(m, type) and issubclass(m, schema.BaseModel)
+           and m.__module__ == schema.__name__ and not m.__name__.startswith("_")]
+    return own + [kind.spec for kind in KINDS.values()]
 
 
 def test_every_key_documented_with_meaning():

@@ -9,10 +9,11 @@ from pathlib import Path
 import pytest
 import sympy as sp
 
-from hybrid.claims import PAPER, P, build_claims
-from hybrid.claims import _eq19_residual as eq19_residual
 from hybrid.config import load_config
 from hybrid.formation import SBC
+from hybrid.paper import PAPER, P
+from hybrid.paper_claims import _eq19_residual as eq19_residual
+from hybrid.paper_claims import build_claims
 from verify.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]

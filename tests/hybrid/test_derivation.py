@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 import sympy as sp
 
-from hybrid.claims import convention_residuals
 from hybrid.config import load_config
 from hybrid.derivation import V_REF, W_REF, FormationDerivation, sbc_internal_dynamics, ssc_internal_dynamics
+from hybrid.formation import T
 from hybrid.kinematics import COORDINATOR, Convention, edge_symbols, identity_residual, real
-from hybrid.numeric import compile_mode, states_from_poses
+from hybrid.paper_claims import convention_residuals
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE = load_config(ROOT / "examples" / "three_robots.yaml")
@@ -86,11 +86,69 @@ def test_six_robot_modes_are_closed_odes(mode):
     assert loop.order[0] == "R1" and len(loop.followers) == 5
 
 
+def _wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _measured(formation, mode, poses) -> dict[str, float]:
+    """Error states of ``mode`` measured from raw poses ``{robot: (x, y, theta)}``, independently of the
+    derivation: ``P_j = C_j + d u(th_j)``, ``l, psi`` of ``P_j - C_i`` from the leader's heading, bearings
+    wrapped so that ``e_psi = psi^d - psi`` lies in ``[-pi, pi)``; ``gamma0`` from a circle's nearest point."""
+    values: dict[str, float] = {}
+    for robot, cname in formation.mode(mode).assignment:
+        ctrl = formation.controller(cname)
+        xj, yj, thj = poses[robot]
+        d = formation.robot(robot).d
+        pj = (xj + d * math.cos(thj), yj + d * math.sin(thj))
+
+        def polar(leader, pj=pj):
+            xi, yi, thi = poses[leader]
+            return math.hypot(pj[0] - xi, pj[1] - yi), math.atan2(pj[1] - yi, pj[0] - xi) - thi
+
+        if ctrl.kind == "SBC":
+            l, psi = polar(ctrl.leader)
+            values[f"e_l_{ctrl.leader}_{robot}"] = ctrl.l_d - l
+            values[f"e_psi_{ctrl.leader}_{robot}"] = _wrap(ctrl.psi_d - psi)
+        elif ctrl.kind == "SSC":
+            for leader, ld in zip(ctrl.leaders, ctrl.l_d, strict=True):
+                l, psi = polar(leader)
+                values[f"e_l_{leader}_{robot}"] = ld - l
+                values[f"psi_{leader}_{robot}"] = _wrap(psi)
+        elif ctrl.kind == "SDoC":
+            l, psi = polar(ctrl.leader)
+            values[f"e_l_{ctrl.leader}_{robot}"] = ctrl.l_d - l
+            values[f"psi_{ctrl.leader}_{robot}"] = _wrap(psi)
+            obstacle = formation.obstacle(ctrl.obstacle)
+            if obstacle.kind == "circle":
+                dx, dy = pj[0] - obstacle.center[0], pj[1] - obstacle.center[1]
+                values[f"e_delta_{robot}"] = ctrl.delta0 - (math.hypot(dx, dy) - obstacle.radius)
+                values[f"gamma0_{robot}"] = _wrap(math.atan2(dy, dx) + math.pi / 2 - thj)  # tangent direction
+        if ctrl.leaders:
+            values[f"e_theta_{robot}"] = _wrap(poses[ctrl.leaders[0]][2] - thj)
+    return values
+
+
 def _raw_states(formation, mode, poses):
     """Error states (and geometric parameters) of ``mode`` measured from raw poses, by name."""
     loop = FormationDerivation(formation).derive(mode)
-    x, extra = states_from_poses(formation, loop, poses)
-    return {str(s): v for s, v in zip((*loop.states, *loop.params), (*x, *extra), strict=True)}
+    values = _measured(formation, mode, poses)
+    return {str(s): values.get(str(s), math.nan) for s in (*loop.states, *loop.params)}
+
+
+class _Numeric:
+    """numpy forms of a mode's closed loop: ``f(x, p)`` and every robot's ``(v, w)`` (``p = v_ref, w_ref, ...``)."""
+
+    def __init__(self, loop):
+        args = [*loop.states, V_REF, W_REF, *loop.params]
+        self.robots = tuple(r for r, _, _ in loop.inputs)
+        self._f = sp.lambdify(args, list(loop.dynamics), "numpy", cse=True)
+        self._u = sp.lambdify(args, [e for _, v, w in loop.inputs for e in (v, w)], "numpy", cse=True)
+
+    def f(self, x, p):
+        return np.asarray(self._f(*x, *p), dtype=float)
+
+    def inputs(self, x, p):
+        return np.asarray(self._u(*x, *p), dtype=float)
 
 
 def _step(poses, inputs, h):
@@ -107,7 +165,7 @@ def _step(poses, inputs, h):
 def test_derived_cascade_matches_raw_geometry(mode):
     """d/dt of the raw-geometry error states (central difference) equals the derived vector field."""
     loop = FormationDerivation(THREE).derive(mode)
-    num = compile_mode(loop, casadi=False)
+    num = _Numeric(loop)
     rng = np.random.default_rng(3)
     for _ in range(3):
         poses = {"R1": (0.3, -0.2, rng.uniform(-1, 1)),
@@ -128,7 +186,7 @@ def test_derived_cascade_matches_raw_geometry(mode):
 @pytest.mark.parametrize("mode", ["start", SIX.desired_mode])
 def test_six_robot_cascade_matches_raw_geometry(mode):
     loop = FormationDerivation(SIX).derive(mode)
-    num = compile_mode(loop, casadi=False)
+    num = _Numeric(loop)
     shape = SIX.desired_shape(mode)
     rng = np.random.default_rng(5)
     poses = {r: (shape[r][0] + rng.uniform(-0.15, 0.15), shape[r][1] + rng.uniform(-0.15, 0.15),
@@ -143,3 +201,21 @@ def test_six_robot_cascade_matches_raw_geometry(mode):
     minus = _raw_states(SIX, mode, _step(poses, inputs, -h))
     fd = np.array([(plus[str(s)] - minus[str(s)]) / (2 * h) for s in loop.states])
     np.testing.assert_allclose(num.f(x, p), fd, rtol=1e-6, atol=1e-6)
+
+
+def test_autonomous_navigation_inputs_are_parameters():
+    """A robot under AutonNavig has no closed loop: its inputs are the mode's free parameters, passed through."""
+    loop = FormationDerivation(THREE).derive("q4")
+    assert [str(p) for p in loop.params] == ["v_R3", "omega_R3"]
+    assert not loop.follower("R3").supported
+    num = _Numeric(loop)
+    u = num.inputs(np.zeros(len(loop.states)), np.array([0.5, 0.0, 0.8, 0.3]))
+    k = num.robots.index("R3")
+    assert list(u[2 * k:2 * k + 2]) == [0.8, 0.3]
+
+
+def test_config_reference_substitution():
+    loop = FormationDerivation(THREE).derive("q1")
+    dyn = loop.with_reference()
+    assert all(V_REF not in e.free_symbols and W_REF not in e.free_symbols for e in dyn)
+    assert any(T in e.free_symbols for e in dyn)  # w_ref = 0.1 sin(0.2 t) enters e_theta_R2'

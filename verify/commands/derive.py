@@ -36,7 +36,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args) -> int:
-    from hybrid.claims import build_claims  # heavy (sympy derivations): import only when used
+    from hybrid.paper_claims import build_claims  # heavy (sympy derivations): import only when used
 
     formation = load(args.config)
     check_output_file(args.json_file, "--json")

@@ -20,7 +20,7 @@ follower and the cost is linear in the number of followers.
 
 from __future__ import annotations
 
-from hybrid.formation import Formation, _toposort
+from hybrid.formation import Formation, toposort
 from proofs.verdict import Verdict
 
 from .internal import Envelope
@@ -72,7 +72,7 @@ def certify_controllers(formation: Formation, options: DomainOptions = DomainOpt
     for ctrl in formation.controllers:
         certifier_of(ctrl.kind)  # an unregistered kind is an error up front, never a silent skip
     edges = [(ld, c.robot) for c in formation.controllers for ld in c.leaders]
-    order = _toposort([r.name for r in formation.robots], edges)
+    order = toposort([r.name for r in formation.robots], edges)
     envelopes: dict[str, Envelope] = {formation.reference.robot: reference_envelope(formation)}
     leaders = frozenset(ld for c in formation.controllers for ld in c.leaders)
     results: dict[str, ControllerResult] = {}

@@ -638,11 +638,11 @@ def certify_sampled(formation: Formation, results: dict[str, ControllerResult], 
                     options: SampledOptions = SampledOptions(), progress=None) -> dict[str, SampledResult]:
     """Sampled-loop certificates of every SBC of the config, leaders first (a follower of a follower uses its
     leader's sampled-loop goal envelope). Other kinds get an INCONCLUSIVE result saying why."""
-    from hybrid.formation import _toposort
+    from hybrid.formation import toposort
 
     loop = loop_assumptions(formation, period)
     edges = [(ld, c.robot) for c in formation.controllers for ld in c.leaders]
-    order = _toposort([r.name for r in formation.robots], edges)
+    order = toposort([r.name for r in formation.robots], edges)
     envelopes: dict[str, Envelope] = {formation.reference.robot: reference_envelope(formation)}
     leaders = {ld for c in formation.controllers for ld in c.leaders}
     out: dict[str, SampledResult] = {}

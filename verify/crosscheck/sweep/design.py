@@ -15,7 +15,7 @@ import yaml
 from pydantic import ValidationError
 
 from hybrid import schema as config_schema
-from hybrid.config import ConfigError, _clean_loc, load_config_text
+from hybrid.config import ConfigError, clean_loc, load_config_text
 from hybrid.errors import InputError
 from hybrid.yaml_io import read_yaml_mapping
 from verify.composition import CompositionOptions
@@ -159,8 +159,8 @@ def _check_known_keys(file: str, key: str, base: dict, paths: list[tuple[Key, ..
     except ValidationError as exc:
         wanted = {tuple(p) for p in paths}
         for err in exc.errors():
-            if err.get("type") == "extra_forbidden" and tuple(_clean_loc(err["loc"])) in wanted:
-                where = ".".join(str(x) for x in _clean_loc(err["loc"]))
+            if err.get("type") == "extra_forbidden" and tuple(clean_loc(err["loc"])) in wanted:
+                where = ".".join(str(x) for x in clean_loc(err["loc"]))
                 _fail(file, key, f"'{where}' is not a key of the config schema")
 
 

@@ -1,6 +1,7 @@
-"""The claims table: every numbered formula and theorem of the paper, checked against the derivation.
+"""The paper's claims table: every numbered formula and theorem of the paper, checked against the derivation.
 
-Each printed formula is transcribed ONCE, in :data:`PAPER` (a frozen :class:`PrintedFormulas`), and
+Each printed formula is transcribed ONCE, in :data:`hybrid.paper.PAPER` (a frozen
+:class:`~hybrid.paper.PrintedFormulas`), and
 every check compares it with what :mod:`hybrid.kinematics` / :mod:`hybrid.derivation` derive. Tests
 pass a mutated copy (``dataclasses.replace(PAPER, eq2=...)``) to :func:`build_claims` and must see the
 corresponding claim refuted. Evidence is a residual in normal form (text ``"0"`` when it vanishes
@@ -17,7 +18,8 @@ import numpy as np
 import sympy as sp
 
 from .derivation import FormationDerivation, exact_angle, sbc_internal_dynamics, ssc_internal_dynamics
-from .formation import SBC, SSC, AutonNavig, Formation, SDoC, ssc_point
+from .formation import Formation, ssc_point
+from .kinds import kind_of, of_kind
 from .kinematics import (
     UNICYCLE,
     EdgeGeometry,
@@ -31,15 +33,17 @@ from .kinematics import (
     sdoc_linearization,
     ssc_linearization,
 )
+from .paper import PAPER, P, PaperSymbols, PrintedFormulas
 
-__all__ = ["Claim", "PrintedFormulas", "PAPER", "PaperSymbols", "P", "build_claims", "VERDICTS"]
+__all__ = ["PaperClaim", "PrintedFormulas", "PAPER", "PaperSymbols", "P", "build_claims", "VERDICTS",
+           "convention_residuals"]
 
 VERDICTS = ("confirmed", "refuted", "conditional")
 
 
 @dataclass(frozen=True)
-class Claim:
-    """One row of the claims table."""
+class PaperClaim:
+    """One row of the paper's claims table (a verdict on a printed formula; not a certificate claim)."""
 
     id: str
     statement: str
@@ -56,72 +60,9 @@ class Claim:
                 "condition_or_counterexample": self.condition_or_counterexample, "evidence": self.evidence}
 
 
-# ------------------------------------------------------------------------------------------------
-# the paper's symbols and printed formulas (transcribed once)
-# ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class PaperSymbols:
-    """The symbols the printed formulas are written in (generic ``i -> j`` and ``i, j -> k``)."""
-
-    ij = edge_symbols("i", "j")
-    ik = edge_symbols("i", "k")
-    jk = edge_symbols("j", "k")
-    v, w, theta = real("v"), real("omega"), real("theta")
-    s_ij, b_ij, gamma_ij = real("s_ij"), real("b_ij"), real("gamma_ij")
-    s_ik, s_jk, gamma_ik, gamma_jk = real("s_ik"), real("s_jk"), real("gamma_ik"), real("gamma_jk")
-    s_0j, gamma_0j, theta_0 = real("s_0j"), real("gamma_0j"), real("theta_0")
-    k0, k1, k2 = real("k_0"), real("k_1"), real("k_2")
-    l_d, psi_d, l_ik_d, l_jk_d = real("l_ij^d"), real("psi_ij^d"), real("l_ik^d"), real("l_jk^d")
-    delta, delta_0 = sp.Symbol("delta", positive=True), real("delta_0")
-    e_theta = real("e_theta")
-    k_int = sp.Symbol("k", integer=True)
-    l12d, l13d, l23d, psi12d = real("l_12^d"), real("l_13^d"), real("l_23^d"), real("psi_12^d")
-
-
-P = PaperSymbols()
 _ij, _ik, _jk = P.ij, P.ik, P.jk
 _l, _psi, _thi, _thj, _vi, _wi, _vj, _wj, _d = (_ij.l, _ij.psi, _ij.theta_i, _ij.theta_j, _ij.v_i, _ij.w_i,
                                                _ij.v_j, _ij.w_j, _ij.d)
-
-
-@dataclass(frozen=True)
-class PrintedFormulas:
-    """The paper's formulas as printed (each a sympy expression or tuple in :data:`P`'s symbols)."""
-
-    eq1: tuple[sp.Expr, sp.Expr, sp.Expr] = (P.v * sp.cos(P.theta), P.v * sp.sin(P.theta), P.w)
-    eq2: sp.Expr = (P.s_ij * sp.cos(P.gamma_ij) - _l * sp.sin(P.gamma_ij) * (P.b_ij + _wi)
-                    + _vi * sp.cos(_thi - _thj))
-    eq3: sp.Expr = (P.s_ij * sp.sin(P.gamma_ij) + _l * sp.cos(P.gamma_ij) * (P.b_ij + _wi)
-                    + _vi * sp.sin(_thi - _thj)) / _d
-    eq4: tuple[sp.Expr, sp.Expr, sp.Expr] = (_thi + _psi - _thj, P.k1 * (P.l_d - _l), P.k2 * (P.psi_d - _psi))
-    eq5: tuple[sp.Expr, sp.Expr, sp.Expr] = (P.k1 * (P.l_d - _l), P.k2 * (P.psi_d - _psi), _wj)
-    eq6: sp.Expr = ((P.s_ik * sp.sin(P.gamma_jk) - P.s_jk * sp.sin(P.gamma_ik)
-                     + _ik.v_i * sp.cos(_ik.psi) * sp.sin(P.gamma_jk)) / sp.sin(P.gamma_jk - P.gamma_ik)
-                    - _jk.v_i * sp.cos(_jk.psi) * sp.sin(P.gamma_ik) / sp.sin(P.gamma_jk - P.gamma_ik))
-    eq7: sp.Expr = ((-P.s_ik * sp.cos(P.gamma_jk) + P.s_jk * sp.cos(P.gamma_ik)
-                     - _ik.v_i * sp.cos(_ik.psi) * sp.cos(P.gamma_jk)) / (_d * sp.sin(P.gamma_jk - P.gamma_ik))
-                    + _jk.v_i * sp.cos(_jk.psi) * sp.cos(P.gamma_ik) / (_d * sp.sin(P.gamma_jk - P.gamma_ik)))
-    eq8: tuple[sp.Expr, sp.Expr, sp.Expr] = (P.k1 * (P.l_ik_d - _ik.l), P.k1 * (P.l_jk_d - _jk.l), _ik.w_j)
-    eq9: tuple[sp.Expr, sp.Expr, sp.Expr, sp.Expr] = (
-        P.theta_0 - _thj,
-        _vj * sp.cos(P.gamma_ij) - _vi * sp.cos(_psi) + _d * _wj * sp.sin(P.gamma_ij),
-        _vj * sp.sin(P.gamma_0j) - _d * _wj * sp.cos(P.gamma_0j),
-        _wj,
-    )
-    eq10: sp.Expr = ((P.s_ij * sp.cos(P.gamma_0j) + P.s_0j * sp.sin(P.gamma_ij)
-                      + _vi * sp.cos(_psi) * sp.cos(P.gamma_0j)) / sp.cos(P.gamma_0j - P.gamma_ij))
-    eq11: sp.Expr = ((P.s_ij * sp.sin(P.gamma_0j) - P.s_0j * sp.cos(P.gamma_ij)
-                      + _vi * sp.cos(_psi) * sp.sin(P.gamma_0j)) / (_d * sp.cos(P.gamma_0j - P.gamma_ij)))
-    eq12: tuple[sp.Expr, sp.Expr, sp.Expr] = (P.k1 * (P.l_d - _l), P.k0 * (P.delta_0 - P.delta), _wj)
-    #: "the controller is not defined whether d = 0 or gamma_0j - gamma_ij = +-k pi/2"
-    sdoc_singular: sp.Expr = P.k_int * sp.pi / 2
-    eq13: sp.Expr = _wi - _wj
-    eq14_nominal: sp.Expr = -_vi / _d * sp.sin(P.e_theta)
-    eq19: sp.Expr = sp.acos((P.l12d**2 + P.l13d**2 - P.l23d**2) / (2 * P.l12d * P.l13d)) + P.psi12d
-
-
-#: The paper as printed.
-PAPER = PrintedFormulas()
 
 
 # ------------------------------------------------------------------------------------------------
@@ -157,8 +98,9 @@ def _sdoc_defs(printed: PrintedFormulas) -> dict:
     return {P.gamma_ij: printed.eq4[0], P.gamma_0j: printed.eq9[0]}
 
 
-def _robot_ds(f: Formation, kinds) -> list[float]:
-    return sorted({f.robot(c.robot).d for c in f.controllers if isinstance(c, kinds)})
+def _robot_ds(f: Formation, kind: str) -> list[float]:
+    """The offsets ``d`` of the robots that have a controller of ``kind``."""
+    return sorted({f.robot(c.robot).d for c in of_kind(f.controllers, kind)})
 
 
 def _numeric_at_config(residuals, ds: list[float], extra_fixed: dict | None = None) -> str:
@@ -274,23 +216,23 @@ def _verdict(residuals) -> str:
     return "confirmed" if all(r.normal == 0 for r in residuals) else "refuted"
 
 
-def _identity_claim(cid, statement, residuals, ds, ok_text, fail_text) -> Claim:
+def _identity_claim(cid, statement, residuals, ds, ok_text, fail_text) -> PaperClaim:
     verdict = _verdict(residuals)
     if verdict == "confirmed":
         ev = _res_txt(residuals) + "; " + _numeric_at_config(residuals, ds)
-        return Claim(cid, statement, verdict, ok_text, ev)
+        return PaperClaim(cid, statement, verdict, ok_text, ev)
     witness, _ = _witness(residuals, ds)
-    return Claim(cid, statement, verdict, fail_text + (f"; counterexample: {witness}" if witness else ""),
+    return PaperClaim(cid, statement, verdict, fail_text + (f"; counterexample: {witness}" if witness else ""),
                  _res_txt(residuals))
 
 
-def build_claims(formation: Formation, printed: PrintedFormulas = PAPER) -> list[Claim]:
+def build_claims(formation: Formation, printed: PrintedFormulas = PAPER) -> list[PaperClaim]:
     """Evaluate every claim of the paper for ``formation`` against the (possibly mutated) ``printed``."""
     g = _generic_checks(printed)
-    sbc_ds = _robot_ds(formation, SBC) or [r.d for r in formation.robots[:1]]
-    ssc_ds = _robot_ds(formation, SSC) or sbc_ds
-    sdoc_ds = _robot_ds(formation, SDoC) or sbc_ds
-    claims: list[Claim] = []
+    sbc_ds = _robot_ds(formation, "SBC") or [r.d for r in formation.robots[:1]]
+    ssc_ds = _robot_ds(formation, "SSC") or sbc_ds
+    sdoc_ds = _robot_ds(formation, "SDoC") or sbc_ds
+    claims: list[PaperClaim] = []
     claims.append(_identity_claim(
         "eq1", "(1) unicycle kinematics: x' = v cos th, y' = v sin th, th' = w", g["eq1"], sbc_ds,
         "nonholonomic (no sideways slip), speed |v|, turn rate w: the model every derivation here uses",
@@ -336,29 +278,23 @@ def build_claims(formation: Formation, printed: PrintedFormulas = PAPER) -> list
     return claims
 
 
-def _eq4_claim(f: Formation, printed: PrintedFormulas, g) -> Claim:
-    ds_l, ds_psi = g["eq4-rates"]
+def _eq4_claim(f: Formation, printed: PrintedFormulas, g) -> PaperClaim:
     bad, rates = [], []
     for c in f.controllers:
-        if isinstance(c, SBC | SSC | SDoC):
-            lam_l = float(ds_l.subs(P.k1, c.k1))
-            rates.append(f"{c.name}: e_l' = {lam_l:+g} e_l")
-            if lam_l >= 0:
-                bad.append(f"{c.name}: d(s)/d(l) = {lam_l:g} >= 0 with k1 = {c.k1:g}")
-            if isinstance(c, SBC):
-                lam_p = float(ds_psi.subs(P.k2, c.k2))
-                rates.append(f"{c.name}: e_psi' = {lam_p:+g} e_psi")
-                if lam_p >= 0:
-                    bad.append(f"{c.name}: d(b)/d(psi) = {lam_p:g} >= 0 with k2 = {c.k2:g}")
+        for out in kind_of(c).paper_output_rates(c):
+            lam = float(g["eq4-rates"][out.rate].subs(out.gain, out.value))
+            rates.append(f"{c.name}: {out.error}' = {lam:+g} {out.error}")
+            if lam >= 0:
+                bad.append(f"{c.name}: {out.derivative} = {lam:g} >= 0 with {out.gain_name} = {out.value:g}")
     statement = "(4) gamma = th_i + psi - th_j, s = k1(l^d - l), b = k2(psi^d - psi), k1, k2 > 0 make outputs converge"
     if bad:
-        return Claim("eq4", statement, "refuted", "output error grows: " + "; ".join(bad), "; ".join(rates))
-    return Claim("eq4", statement, "confirmed",
+        return PaperClaim("eq4", statement, "refuted", "output error grows: " + "; ".join(bad), "; ".join(rates))
+    return PaperClaim("eq4", statement, "confirmed",
                  "each output error decays as exp(-k t) for the config's gains (k0, k1, k2 > 0)",
                  "; ".join(rates) or "no controller with outputs in this config")
 
 
-def _sdoc_singular_claim(printed: PrintedFormulas, g, ds) -> Claim:
+def _sdoc_singular_claim(printed: PrintedFormulas, g, ds) -> PaperClaim:
     det = g["sdoc-det"]
     s = edge_symbols("i", "j")
     th0 = real("theta_0")
@@ -379,24 +315,24 @@ def _sdoc_singular_claim(printed: PrintedFormulas, g, ds) -> Claim:
     ev = (f"det = {_txt(det)} (derived); det - d*(u(th_i+psi) x n) {_res_txt(collinear)}; "
           "cos vanishes exactly at odd multiples of pi/2")
     if offenders:
-        return Claim("sdoc-singular", statement, "refuted",
+        return PaperClaim("sdoc-singular", statement, "refuted",
                      f"corrected: undefined iff d = 0 or gamma_0j - gamma_ij = (2k+1) pi/2; {witness}", ev)
-    return Claim("sdoc-singular", statement, "confirmed", "singular set matches the derived determinant", ev)
+    return PaperClaim("sdoc-singular", statement, "confirmed", "singular set matches the derived determinant", ev)
 
 
-def _ssc_singular_claim(g, ds) -> Claim:
+def _ssc_singular_claim(g, ds) -> PaperClaim:
     res = g["ssc-det"] + g["ssc-collinear"]
     statement = "SSC undefined when the robots are collinear (det = d sin(gamma_jk - gamma_ik) = 0)"
     verdict = _verdict(res)
     cond = ("det = d sin(gamma_jk - gamma_ik) = d * (u(th_i+psi_ik) x u(th_j+psi_jk)): singular iff d = 0 or "
             "the leaders' centres C_i, C_j and the follower's point P_k are collinear")
-    return Claim("ssc-singular", statement, verdict,
+    return PaperClaim("ssc-singular", statement, verdict,
                  cond if verdict == "confirmed" else "derived determinant differs", _res_txt(res)
                  + f"; at d = {ds[0]:g}, gamma_jk - gamma_ik = pi: det = d sin(pi) = "
                  + f"{sp.nsimplify(ds[0]) * sp.sin(sp.pi)}")
 
 
-def _eq14_claim(f: Formation, printed: PrintedFormulas) -> Claim:
+def _eq14_claim(f: Formation, printed: PrintedFormulas) -> PaperClaim:
     model = _model(printed.eq1)
     law = sbc_linearization(model=model)
     internal = sbc_internal_dynamics(model, law)
@@ -420,9 +356,9 @@ def _eq14_claim(f: Formation, printed: PrintedFormulas) -> Claim:
                        "unperturbed e_theta'")
         if lam >= 0:
             why.append(f"nominal linearisation d/de(-v_i/d sin e) at 0 = {lam:g} >= 0 at v_i = V_min = {a.V_min:g}")
-        return Claim("eq14", statement, "refuted", "; ".join(why), eta_txt)
+        return PaperClaim("eq14", statement, "refuted", "; ".join(why), eta_txt)
     vanish = "; ".join(", ".join(f"{k} = {v}" for k, v in sol) for sol in internal.vanishing)
-    return Claim("eq14", statement, "conditional",
+    return PaperClaim("eq14", statement, "conditional",
                  f"eta vanishes identically in e_theta only if {vanish} (w_i = 0 and output errors zero), so it is a "
                  f"non-vanishing perturbation; nominal -(v_i/d) sin e is LES only for v_i > 0 (here rate {lam:g} "
                  f"at V_min = {a.V_min:g}, d = {d:g})", eta_txt)
@@ -439,29 +375,21 @@ def _paper_mode_id(f: Formation, mode) -> str | None:
     if f.reference.robot != r1:
         return None
     c2, c3 = f.controller(mode.controller_of(r2)), f.controller(mode.controller_of(r3))
-    if not (isinstance(c2, SBC) and c2.leader == r1):
-        return None
-    if isinstance(c3, SBC) and c3.leader == r1:
-        return "eq15"
-    if isinstance(c3, SBC) and c3.leader == r2:
-        return "eq16"
-    if isinstance(c3, SSC) and tuple(c3.leaders) == (r1, r2):
-        return "eq17"
-    return None
+    structure = ((c2.kind, tuple(c2.leaders)), (c3.kind, tuple(c3.leaders)))
+    paper_modes = {  # the controllers of R2 and R3 in the paper's q1, q2, q3
+        (("SBC", (r1,)), ("SBC", (r1,))): "eq15",
+        (("SBC", (r1,)), ("SBC", (r2,))): "eq16",
+        (("SBC", (r1,)), ("SSC", (r1, r2))): "eq17",
+    }
+    return paper_modes.get(structure)
 
 
 def _follower_check(f: Formation, ctrl, printed: PrintedFormulas, g) -> tuple[bool, str]:
     """The printed closed loop of one controller instance, with the config's numbers."""
     d = f.robot(ctrl.robot).d
-    if isinstance(ctrl, SBC):
-        res = [r.subs({P.k1: ctrl.k1, P.k2: ctrl.k2, P.l_d: ctrl.l_d, P.psi_d: ctrl.psi_d}) for r in g["eq5-exact"]]
-        kind = "(5)"
-    elif isinstance(ctrl, SSC):
-        res = [r.subs({P.k1: ctrl.k1, P.l_ik_d: ctrl.l_d[0], P.l_jk_d: ctrl.l_d[1]}) for r in g["eq8"]]
-        kind = "(8)"
-    else:
-        res = [r.subs({P.k1: ctrl.k1, P.k0: ctrl.k0, P.l_d: ctrl.l_d, P.delta_0: ctrl.delta0}) for r in g["eq12"]]
-        kind = "(12)"
+    printed_loop = kind_of(ctrl).paper_closed_loop(ctrl)
+    res = [r.subs(dict(printed_loop.values)) for r in g[printed_loop.check]]
+    kind = printed_loop.equation
     worst = 0.0
     for r in res:
         val, _ = numeric_residual(r.raw, samples=4, fixed={_d: d})
@@ -470,7 +398,7 @@ def _follower_check(f: Formation, ctrl, printed: PrintedFormulas, g) -> tuple[bo
     return ok, f"{ctrl.robot} by {ctrl.name} {kind}: max |residual| {worst:.1e}"
 
 
-def _mode_claims(f: Formation, printed: PrintedFormulas) -> list[Claim]:
+def _mode_claims(f: Formation, printed: PrintedFormulas) -> list[PaperClaim]:
     g = _generic_checks(printed)
     out = []
     deriv = FormationDerivation(f, _model(printed.eq1))
@@ -480,8 +408,8 @@ def _mode_claims(f: Formation, printed: PrintedFormulas) -> list[Claim]:
         parts, ok, unsupported, failing = [], True, [], []
         for robot, cname in mode.assignment:
             ctrl = f.controller(cname)
-            if isinstance(ctrl, AutonNavig):
-                unsupported.append(f"{robot} under {cname} (AutonNavig: no closed loop in the paper)")
+            if kind_of(ctrl).paper_closed_loop(ctrl) is None:
+                unsupported.append(f"{robot} under {cname} ({ctrl.kind}: no closed loop in the paper)")
                 continue
             good, text = _follower_check(f, ctrl, printed, g)
             ok &= good
@@ -494,13 +422,13 @@ def _mode_claims(f: Formation, printed: PrintedFormulas) -> list[Claim]:
         ev = "; ".join(parts) + (f"; derived closed loop has {len(loop.states)} states "
                                  f"{', '.join(map(str, loop.states))}")
         if not ok:
-            out.append(Claim(cid, statement, "refuted", "the printed closed loop does not hold for "
+            out.append(PaperClaim(cid, statement, "refuted", "the printed closed loop does not hold for "
                              + ", ".join(failing), ev))
         elif unsupported:
-            out.append(Claim(cid, statement, "conditional", "holds for the formation-controlled robots; "
+            out.append(PaperClaim(cid, statement, "conditional", "holds for the formation-controlled robots; "
                              + "; ".join(unsupported), ev))
         else:
-            out.append(Claim(cid, statement, "confirmed",
+            out.append(PaperClaim(cid, statement, "confirmed",
                              "exact for every state where each controller is defined (cascade over "
                              f"{' -> '.join(loop.order)})", ev))
     return out
@@ -512,12 +440,13 @@ def _mode_claims(f: Formation, printed: PrintedFormulas) -> list[Claim]:
 def _eq19_roles(f: Formation):
     """(ref, a, b, SB_ref_a, SB_ref_b, l_ab^d) as in Section 3 (R1, R2, R3), or None."""
     ref = f.reference.robot
-    for c_b in f.controllers:
-        if not isinstance(c_b, SSC) or c_b.leaders[0] != ref:
+    sbcs = of_kind(f.controllers, "SBC")
+    for c_b in of_kind(f.controllers, "SSC"):
+        if c_b.leaders[0] != ref:
             continue
         a, b = c_b.leaders[1], c_b.robot
-        sb_a = next((c for c in f.controllers if isinstance(c, SBC) and c.robot == a and c.leader == ref), None)
-        sb_b = next((c for c in f.controllers if isinstance(c, SBC) and c.robot == b and c.leader == ref), None)
+        sb_a = next((c for c in sbcs if c.robot == a and c.leader == ref), None)
+        sb_b = next((c for c in sbcs if c.robot == b and c.leader == ref), None)
         if sb_a is not None and sb_b is not None:
             return ref, a, b, sb_a, sb_b, c_b.l_d[1]
     return None
@@ -535,7 +464,7 @@ def _eq19_residual(printed: PrintedFormulas, l12, l13, l23, psi12, d2, sign=1):
     return sp.sqrt((p3 - c2).dot(p3 - c2)) - l23
 
 
-def _eq19_claim(f: Formation, printed: PrintedFormulas) -> Claim:
+def _eq19_claim(f: Formation, printed: PrintedFormulas) -> PaperClaim:
     statement = "(19) psi13^d = acos((l12^2 + l13^2 - l23^2)/(2 l12 l13)) + psi12^d makes l23 -> l23^d under SB13C"
     roles = _eq19_roles(f)
     dsym = sp.Symbol("d", positive=True)
@@ -566,8 +495,8 @@ def _eq19_claim(f: Formation, printed: PrintedFormulas) -> Claim:
           f"l23 = {l23:g} "
           f"with d = {d2:g} is {correct}")
     if at_zero != 0:
-        return Claim("eq19", statement, "refuted", f"residual {sp.sstr(at_zero)} != 0 even for d = 0", ev)
-    return Claim("eq19", statement, "conditional",
+        return PaperClaim("eq19", statement, "refuted", f"residual {sp.sstr(at_zero)} != 0 even for d = 0", ev)
+    return PaperClaim("eq19", statement, "conditional",
                  f"holds only if d = 0 (l{a[-1]}{b[-1]} is measured from {a}'s centre, d behind its controlled "
                  "point); the mirror solution psi12^d - acos(...) is equally valid", ev)
 
@@ -575,7 +504,7 @@ def _eq19_claim(f: Formation, printed: PrintedFormulas) -> Claim:
 # ------------------------------------------------------------------------------------------------
 # Theorems 2.1 and 2.2
 # ------------------------------------------------------------------------------------------------
-def _thm21_claim(f: Formation, printed: PrintedFormulas) -> Claim:
+def _thm21_claim(f: Formation, printed: PrintedFormulas) -> PaperClaim:
     a = f.assumptions
     statement = ("Thm 2.1: v_i > V_min > 0, |w_i| < W_max, |e_theta(t0)| < c1 pi => SBC outputs -> 0 exponentially, "
                  "(5) stable")
@@ -583,9 +512,7 @@ def _thm21_claim(f: Formation, printed: PrintedFormulas) -> Claim:
     internal = sbc_internal_dynamics(model, sbc_linearization(model=model))
     parts, fails = [], []
     e = internal.e_theta
-    for c in f.controllers:
-        if not isinstance(c, SBC):
-            continue
+    for c in of_kind(f.controllers, "SBC"):
         d = f.robot(c.robot).d
         eta_conv = internal.eta_converged.subs({_l: c.l_d, _psi: c.psi_d, _d: d, _wi: a.W_max})
         # a (mutated) model that is not rotation invariant leaves absolute headings: evaluate at 0
@@ -618,13 +545,13 @@ def _thm21_claim(f: Formation, printed: PrintedFormulas) -> Claim:
     if fails:
         cond += "; NOT met at the config's V_min/W_max for " + ", ".join(fails)
     if a.V_min <= 0:
-        return Claim("thm2.1", statement, "refuted", "V_min <= 0: the nominal part is not exponentially stable",
+        return PaperClaim("thm2.1", statement, "refuted", "V_min <= 0: the nominal part is not exponentially stable",
                      "; ".join(parts))
-    return Claim("thm2.1", statement, "conditional", cond,
+    return PaperClaim("thm2.1", statement, "conditional", cond,
                  "; ".join(parts) or "no SBC in this config (condition stated generically)")
 
 
-def _thm22_claim(f: Formation, printed: PrintedFormulas) -> Claim:
+def _thm22_claim(f: Formation, printed: PrintedFormulas) -> PaperClaim:
     a = f.assumptions
     statement = ("Thm 2.2: with |v_i - v_j| < eps1, |th_i - th_j| < eps2 and the bounds of Thm 2.1, SSC outputs "
                  "-> 0 exponentially, (8) stable")
@@ -633,9 +560,7 @@ def _thm22_claim(f: Formation, printed: PrintedFormulas) -> Claim:
     vanish = "; ".join(", ".join(f"{k} = {v}" for k, v in sol) for sol in internal.vanishing)
     parts = []
     e = internal.e_theta
-    for c in f.controllers:
-        if not isinstance(c, SSC):
-            continue
+    for c in of_kind(f.controllers, "SSC"):
         mode = next((m.name for m in f.modes if c.name in dict(m.assignment).values()), f.desired_mode)
         shape = f.desired_shape(mode)
         if not all(ld in shape for ld in c.leaders):
@@ -667,7 +592,7 @@ def _thm22_claim(f: Formation, printed: PrintedFormulas) -> Claim:
     else:
         cond = ("eta does not vanish at converged outputs even for v_i = v_j, th_i = th_j, w_i = 0: the "
                 "derivation gives no nominal system for Theorem 2.2")
-    return Claim("thm2.2", statement, "conditional", cond, "; ".join(parts) or "no SSC in this config")
+    return PaperClaim("thm2.2", statement, "conditional", cond, "; ".join(parts) or "no SSC in this config")
 
 
 

@@ -1,0 +1,170 @@
+"""The controller-kind registry of the model layer (hybrid.kinds): one registered object per kind."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Literal
+
+import pytest
+
+import hybrid.formation
+from hybrid.config import ConfigError, load_config, load_config_text
+from hybrid.derivation import FormationDerivation
+from hybrid.kinds import KINDS, ControllerKind, kind_of, of_kind, register, unregister
+from hybrid.kinds import sbc as sbc_kind
+from hybrid.schema_fields import Angle, Name, Positive, StrictModel, doc_field
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
+
+
+def test_every_shipped_kind_is_registered_under_its_tag():
+    assert list(KINDS) == ["SBC", "SSC", "SDoC", "AutonNavig"]  # the config union's order
+    for name, kind in KINDS.items():
+        assert isinstance(kind, ControllerKind) and kind.name == name
+        assert kind.controller.__dataclass_params__.frozen
+        assert kind.spec.model_fields["type"].annotation == Literal[name]
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            kind.extra = 1  # the kind objects are frozen
+
+
+def test_formation_reexports_the_kinds_dataclasses():
+    for kind in KINDS.values():
+        assert getattr(hybrid.formation, kind.controller.__name__) is kind.controller
+
+
+@pytest.mark.parametrize("path", EXAMPLES, ids=lambda p: p.name)
+def test_kind_of_every_controller_of_the_examples(path):
+    formation = load_config(path)
+    assert formation.controllers
+    for ctrl in formation.controllers:
+        kind = kind_of(ctrl)
+        assert kind is KINDS[ctrl.kind] and isinstance(ctrl, kind.controller)
+        names = kind.state_names(ctrl)
+        assert all(ctrl.robot in n for n in names.states)
+    assert sum(len(of_kind(formation.controllers, k)) for k in KINDS) == len(formation.controllers)
+
+
+def test_unknown_or_clashing_kinds_are_refused():
+    with pytest.raises(TypeError, match="unknown controller"):
+        kind_of(object())
+    with pytest.raises(ValueError, match="registered already"):
+        register(sbc_kind.KIND)
+    with pytest.raises(TypeError):
+        register("SBC")
+
+    @dataclass(frozen=True)
+    class Mislabelled(sbc_kind.SbcKind):
+        name = "Mislabelled"
+
+    with pytest.raises(ValueError, match="must default to 'Mislabelled'"):
+        register(Mislabelled())
+    assert "Mislabelled" not in KINDS
+
+
+def test_sbc_goal_point_turns_with_the_leader():
+    ctrl = sbc_kind.SBC("SB", "R2", "R1", 1.0, math.radians(90.0), 1.0, 1.0)
+    x, y = sbc_kind.KIND.desired_point(ctrl, {"R1": (1.0, 2.0, math.radians(90.0))})
+    assert x == pytest.approx(0.0) and y == pytest.approx(2.0)  # 90 deg left of a leader heading north
+    assert sbc_kind.KIND.desired_point(ctrl, {}) is None
+
+
+# -- a kind registered by a test: config loading and derivation pick it up with no other file touched ----
+class PolarSpec(StrictModel):
+    """Test kind: separation-bearing control with one gain for both outputs."""
+
+    type: Literal["Polar"] = doc_field("controller kind")
+    robot: Name = doc_field("the follower's id")
+    leader: Name = doc_field("the leader's id")
+    l_d: Positive = doc_field("desired separation", "m")
+    psi_d: Angle = doc_field("desired bearing", "deg")
+    k: Positive = doc_field("gain of both outputs", "1/s")
+
+
+@dataclass(frozen=True)
+class Polar:
+    name: str
+    robot: str
+    leader: str
+    l_d: float
+    psi_d: float
+    k: float
+    kind: str = field(default="Polar", init=False)
+
+    @property
+    def leaders(self) -> tuple[str, ...]:
+        return (self.leader,)
+
+    def as_sbc(self) -> sbc_kind.SBC:
+        return sbc_kind.SBC(self.name, self.robot, self.leader, self.l_d, self.psi_d, self.k, self.k)
+
+
+@dataclass(frozen=True)
+class PolarKind(ControllerKind):
+    name = "Polar"
+    controller = Polar
+    spec = PolarSpec
+
+    def build(self, name, spec, ctx):
+        ctx.check_leader(spec.leader, spec.robot, f"{ctx.key}.leader")
+        ctx.check_separation(spec.l_d, f"{ctx.key}.l_d")
+        return Polar(name, spec.robot, spec.leader, float(spec.l_d), ctx.angle(spec.psi_d, f"{ctx.key}.psi_d"),
+                     float(spec.k))
+
+    def state_names(self, ctrl):
+        return sbc_kind.KIND.state_names(ctrl.as_sbc())
+
+    def desired_point(self, ctrl, leaders):
+        return sbc_kind.KIND.desired_point(ctrl.as_sbc(), leaders)
+
+    def closed_loop(self, ctrl, heading, d, model, d_float):
+        loop = sbc_kind.KIND.closed_loop(ctrl.as_sbc(), heading, d, model, d_float)
+        return dataclasses.replace(loop, kind=self.name, gains=(("k", ctrl.k),))
+
+
+@pytest.fixture
+def polar():
+    register(PolarKind())
+    yield
+    unregister("Polar")
+
+
+def _experiment(entry: str) -> str:
+    text = (ROOT / "examples" / "sbc_experiment.yaml").read_text()
+    line = "  SB12: {type: SBC, robot: R2, leader: R1, l_d: 0.6, psi_d: 180.0, k1: 1.0, k2: 1.0}"
+    assert line in text
+    return text.replace(line, f"  SB12: {entry}")
+
+
+def test_a_registered_kind_is_loaded_placed_and_derived(polar):
+    text = _experiment("{type: Polar, robot: R2, leader: R1, l_d: 0.6, psi_d: 180.0, k: 1.0}")
+    formation = load_config_text(text, "polar.yaml")
+    ctrl = formation.controller("SB12")
+    assert isinstance(ctrl, Polar) and ctrl.psi_d == pytest.approx(math.pi)
+    reference = load_config(ROOT / "examples" / "sbc_experiment.yaml")
+    assert formation.desired_shape() == reference.desired_shape()
+    loop = FormationDerivation(formation).derive("track")
+    same = FormationDerivation(reference).derive("track")  # k1 = k2 = 1 there: the same closed loop
+    assert loop.followers[0].kind == "Polar"
+    assert loop.states == same.states and loop.dynamics == same.dynamics
+
+
+def test_a_registered_kind_gets_the_config_checks(polar):
+    with pytest.raises(ConfigError) as err:
+        load_config_text(_experiment("{type: Polar, robot: R2, leader: R1, l_d: 0.6, psi_d: 180.0, k_: 1.0}"),
+                         "polar.yaml")
+    assert "polar.yaml: controllers.SB12.k_: unknown key (did you mean k?)" in str(err.value)
+    with pytest.raises(ConfigError) as err:
+        load_config_text(_experiment("{type: Polar, robot: R2, leader: R2, l_d: 0.6, psi_d: 180.0, k: 1.0}"),
+                         "polar.yaml")
+    assert "controllers.SB12.leader: robot 'R2' cannot follow itself" in str(err.value)
+
+
+def test_an_unregistered_kind_is_an_input_error():
+    with pytest.raises(ConfigError) as err:
+        load_config_text(_experiment("{type: Polar, robot: R2, leader: R1, l_d: 0.6, psi_d: 180.0, k: 1.0}"),
+                         "polar.yaml")
+    assert str(err.value).startswith("polar.yaml: controllers.SB12")
