@@ -91,6 +91,12 @@ def _controller_union(specs: tuple[type, ...]):
     return Annotated[Union[specs], Field(discriminator="type")]  # noqa: UP007 (a union built from a tuple)
 
 
+def _kind_names() -> str:
+    """``SBC, SSC, SDoC or AutonNavig``: the registered kinds, for the documentation."""
+    names = list(KINDS)
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
+
+
 #: The spec models of the kinds registered when this module was imported (the shipped kinds).
 _SHIPPED_SPECS = tuple(kind.spec for kind in KINDS.values())
 ControllerSpec = _controller_union(_SHIPPED_SPECS)
@@ -183,7 +189,7 @@ class ConfigSpec(_Strict):
     robots: Annotated[list[RobotSpec], Field(min_length=1)] = _f("the robots, each with a unique name")
     reference: ReferenceSpec = _f("the reference robot and its inputs")
     controllers: Annotated[dict[Name, ControllerSpec], Field(min_length=0)] = _f(
-        "the controller palette by name; 'type' selects SBC, SSC, SDoC or AutonNavig")
+        f"the controller palette by name; 'type' selects {_kind_names()}")
     obstacles: dict[Name, ObstacleSpec] = _f("obstacles by name; 'type' selects circle or polygon", default={})
     sensors: SensorSpec = _f("the camera model")
     constants: dict[Name, Number] = _f("named numbers the guards may use (not r1/r2)", default={})
@@ -210,7 +216,6 @@ def config_spec() -> type[ConfigSpec]:
 
 @functools.cache
 def _extended_config_spec(specs: tuple[type, ...]) -> type[ConfigSpec]:
-    base = ConfigSpec.model_fields["controllers"]
-    field = _f(base.description)
+    field = _f(f"the controller palette by name; 'type' selects {_kind_names()}")
     return create_model("ConfigSpec", __base__=ConfigSpec, __doc__=ConfigSpec.__doc__,
                         controllers=(Annotated[dict[Name, _controller_union(specs)], Field(min_length=0)], field))
