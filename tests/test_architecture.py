@@ -47,11 +47,11 @@ FLOORS = {
 
 #: violations still being removed, each with why it is still there (the list only shrinks)
 KNOWN: dict[str, set[tuple[str, str]]] = {
-    # sim/montecarlo + certified_regions move up to verify/crosscheck (issue 12 step 1)
     "floor": set(),
-    # made public or moved behind a shared kit (issue 12 steps 2-4)
     "private": set(),
-    # to the kinds registries (issue 12 step 2)
+    # to the kinds registries (issue 12 step 2). Left: the switched-system analysis of Section 3.2 is about one
+    # configuration (an SSC follower whose leaders run SBC) and evaluates both laws on float, CasADi, interval
+    # and dual backends, for which no kind facet exists yet; sampled.py certifies only SBC's sampled loop.
     "dispatch": {
         ('verify.formation.sampled', ''),
         ('verify.formation.switched.candidate18', ''),
@@ -60,7 +60,6 @@ KNOWN: dict[str, set[tuple[str, str]]] = {
         ('verify.formation.switched.problem', ''),
         ('verify.formation.switched.recast', ''),
     },
-    # split by subject (issue 12 step 3)
     "size": set(),
 }
 #: cycles still being removed (the domains <-> ssc/sdoc/navigation one is broken by the kit and the kinds registry)
@@ -280,3 +279,12 @@ def test_the_private_import_detector_resolves_relative_imports(tmp_path, monkeyp
     node = ast.parse("from .domains import _short, certify_controllers").body[0]
     assert _resolve("verify.formation.fake", node) == [("verify.formation.domains", "_short"),
                                                        ("verify.formation.domains", "certify_controllers")]
+
+
+def test_every_controller_kind_has_a_facet_on_every_floor():
+    """A kind registered in the model must be certifiable and simulable: the three registries name the same kinds."""
+    from hybrid.kinds import KINDS
+    from sim.kinds import SIM_KINDS
+    from verify.formation.kinds import CERTIFIERS
+
+    assert set(KINDS) == set(CERTIFIERS) == set(SIM_KINDS) == KIND_NAMES

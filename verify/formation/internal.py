@@ -29,7 +29,8 @@ from functools import cache, lru_cache
 import sympy as sp
 
 from hybrid.formation import SBC, SSC
-from proofs.certificate import AngleRecast, OriginalSystem, SystemSpec
+from hybrid.recast import STATES, E, polynomial_system, recast_polynomial, reduce_circles
+from proofs.certificate import SystemSpec
 from proofs.controllers import LeaderSpec, SbcSpec, SscSpec
 from proofs.polynomial import Polynomial
 
@@ -38,9 +39,6 @@ from .exact import arc_box, to_fraction
 __all__ = ["Envelope", "OutputBox", "InternalModel", "sbc_internal_model", "ssc_internal_model",
            "SBC_PARAMETERS", "SSC_PARAMETERS", "recast_polynomial", "polynomial_system"]
 
-E = sp.Symbol("e", real=True)
-S_E, C_E = sp.Symbol("s_e", real=True), sp.Symbol("c_e", real=True)
-STATES = ("s_e", "c_e")
 SBC_PARAMETERS = ("v_l", "w_l", "e_l", "b", "c_psi", "s_psi")
 SSC_PARAMETERS = ("v_i", "v_j", "w_i", "e_li", "e_lj", "c_pi", "s_pi", "c_pj", "s_pj", "c_dt", "s_dt")
 
@@ -93,59 +91,6 @@ class InternalModel:
 
 def _q(x: Fraction) -> sp.Rational:
     return sp.Rational(x.numerator, x.denominator)
-
-
-def reduce_circles(expr: sp.Expr, pairs) -> sp.Expr:
-    """Reduce modulo :math:`s^2 + c^2 - 1` for each parameter pair ``(s, c)`` (exact on the circle).
-
-    The bearing parameters live on the unit circle; reducing there (``s^2 -> 1 - c^2``) gives the same
-    function on the circle and removes the squares that would make the dynamics non-multilinear.
-    """
-    expr = sp.expand(expr)
-    for s_sym, c_sym in pairs:
-        expr = sp.expand(expr.subs({s_sym**2: 1 - c_sym**2}))
-        poly = sp.Poly(expr, s_sym)
-        out = 0
-        for (k,), coeff in poly.terms():
-            q, r = divmod(k, 2)
-            out += coeff * (1 - c_sym**2) ** q * s_sym**r
-        expr = sp.expand(out)
-    return expr
-
-
-def _recast(expr: sp.Expr, params: tuple[str, ...]) -> Polynomial:
-    trig = sp.expand(sp.expand_trig(sp.expand(expr)))
-    poly = sp.expand(trig.subs({sp.sin(E): S_E, sp.cos(E): C_E}))
-    if E in poly.free_symbols:
-        raise ValueError("internal dynamics depend on e outside sin/cos")
-    return Polynomial.from_sympy(poly, STATES + params)
-
-
-@lru_cache(maxsize=512)
-def recast_polynomial(expr: sp.Expr, params: tuple[str, ...]) -> Polynomial:
-    """``expr`` (in ``e`` through sin/cos and the parameters) as an exact polynomial in ``(s_e, c_e, *params)``.
-
-    Cached: the recast is a sympy expansion, and the numeric scans of :mod:`verify.formation.domains` and
-    the certificates ask for the same expressions many times.
-    """
-    return _recast(expr, params)
-
-
-@lru_cache(maxsize=256)
-def _recast_dynamics(e_dot: sp.Expr, params: tuple[str, ...]):
-    variables = STATES + params
-    g = recast_polynomial(e_dot, params)
-    s, c = Polynomial.variable(variables, "s_e"), Polynomial.variable(variables, "c_e")
-    return (c * g, -(s * g)), OriginalSystem(("e",), (sp.sstr(e_dot),))
-
-
-def polynomial_system(e_dot: sp.Expr, params: tuple[str, ...], box) -> SystemSpec:
-    """Recast ``e' = e_dot`` exactly into ``(s_e, c_e)`` and wrap it as a SystemSpec (box-independent part cached)."""
-    dynamics, original = _recast_dynamics(e_dot, params)
-    return SystemSpec(
-        states=STATES, parameters=params, dynamics=dynamics, equilibrium=(Fraction(0), Fraction(1)),
-        parameter_box=tuple(box), angles=(AngleRecast("e", "s_e", "c_e"),), original=original,
-    )
 
 
 @lru_cache(maxsize=256)

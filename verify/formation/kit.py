@@ -184,7 +184,7 @@ class VertexScan:
     """An expression of ``e`` (through sin/cos) and the box parameters on an angle grid x every box vertex.
 
     The expression is recast exactly as :math:`\\sum_{t,k} C_{tk}\\, s^{a_t} c^{b_t}\\, p^{\\alpha_k}`
-    (:func:`verify.formation.internal.recast_polynomial`), so its values are two matrix products,
+    (:func:`hybrid.recast.recast_polynomial`), so its values are two matrix products,
     (angle grid x angle monomials) (angle monomials x parameter monomials) and then
     (parameter monomials x vertices), done in cache-sized blocks of vertices.
     """

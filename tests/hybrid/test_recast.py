@@ -17,16 +17,10 @@ import pytest
 import sympy as sp
 
 from hybrid.config import load_config
-from verify.formation.internal import (
-    SBC_PARAMETERS,
-    E,
-    Envelope,
-    OutputBox,
-    recast_polynomial,
-    sbc_internal_model,
-)
+from hybrid.recast import E, recast_polynomial
+from verify.formation.internal import SBC_PARAMETERS, Envelope, OutputBox, sbc_internal_model
 
-ROOT = Path(__file__).resolve().parents[3]
+ROOT = Path(__file__).resolve().parents[2]
 THREE = load_config(ROOT / "examples" / "three_robots.yaml")
 ENV = Envelope.from_floats(0.45, 0.55, 0.1)
 BOX = OutputBox(Fraction(1, 50), Fraction(1, 100))
