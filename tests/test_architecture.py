@@ -49,11 +49,10 @@ FLOORS = {
 KNOWN: dict[str, set[tuple[str, str]]] = {
     "floor": set(),
     "private": set(),
-    # to the kinds registries (issue 12 step 2). Left: the switched-system analysis of Section 3.2 is about one
-    # configuration (an SSC follower whose leaders run SBC) and evaluates both laws on float, CasADi, interval
-    # and dual backends, for which no kind facet exists yet; sampled.py certifies only SBC's sampled loop.
+    # Left: the switched-system analysis of Section 3.2 is about one configuration (an SSC follower whose
+    # leaders run SBC) and evaluates both laws on float, CasADi, interval and dual backends, for which no kind
+    # facet exists yet.
     "dispatch": {
-        ('verify.formation.sampled', ''),
         ('verify.formation.switched.candidate18', ''),
         ('verify.formation.switched.enclosures', ''),
         ('verify.formation.switched.geometry', ''),

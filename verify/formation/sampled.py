@@ -88,6 +88,7 @@ from verify.exact_rounding import near
 
 from .exact import arc_box
 from .internal import E, Envelope, InternalModel, OutputBox, sbc_internal_model
+from .kinds import certifier_of
 from .kit import DOMAIN_BAND, ControllerResult, Region, reference_envelope, scan_band
 
 __all__ = ["LoopAssumptions", "Disturbance", "SampledResult", "SampledOptions", "robust_sbc_model",
@@ -657,7 +658,7 @@ def certify_sampled(formation: Formation, results: dict[str, ControllerResult], 
                 out[ctrl.name] = SampledResult(ctrl.name, Verdict.INCONCLUSIVE,
                                                "not certified for the idealised loop either", loop)
                 continue
-            if not isinstance(ctrl, SBC):
+            if not certifier_of(ctrl).sampled_loop:
                 out[ctrl.name] = SampledResult(ctrl.name, Verdict.INCONCLUSIVE,
                                                f"no sampled-data certificate is built for {ctrl.kind} yet: its "
                                                f"certificates hold for the idealised continuous loop only", loop)

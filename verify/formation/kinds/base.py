@@ -74,6 +74,8 @@ class KindCertifier:
         theorem for the kind (:func:`verify.bounds.controller_bounds` makes a row of it).
     theorem_condition : str
         What that row's certificate assumes, in words.
+    sampled_loop : bool
+        :mod:`verify.formation.sampled` builds certificates for the kind's zero-order-hold camera loop.
     """
 
     kind: str
@@ -83,6 +85,7 @@ class KindCertifier:
     cascade: bool = False
     paper_constant: str | None = None
     theorem_condition: str = ""
+    sampled_loop: bool = False
 
     def certify(self, ctx: CertifyContext, ctrl) -> ControllerResult:
         """Domain, goal (and goal envelope) of ``ctrl``, its leaders' envelopes all in ``ctx.envelopes``."""

@@ -176,6 +176,7 @@ class SBCCertifier(KindCertifier):
     cascade: bool = True
     paper_constant: str | None = "c1"
     theorem_condition: str = "leader in its certified goal (cascade)"
+    sampled_loop: bool = True
 
     def certify(self, ctx: CertifyContext, ctrl: SBC) -> ControllerResult:
         return certify_sbc(ctx.formation, ctrl, ctx.envelopes[ctrl.leader], ctx.options,
