@@ -252,9 +252,7 @@ def _sbc_from_json(raw: Any, where: str) -> SbcSpec:
     e_l, e_psi = (parse_rational(out.get(k), f"{where}.outputs.{k}") for k in ("e_l", "e_psi"))
     if e_l < 0 or e_psi < 0:
         raise CertificateFormatError(f"{where}.outputs: half-widths must be non-negative")
-    limits = _obj(data.get("input_limits") or {}, {"v_max", "w_max"}, f"{where}.input_limits")
-    v_max, w_max = (None if limits.get(k) is None else parse_rational(limits[k], f"{where}.input_limits.{k}")
-                    for k in ("v_max", "w_max"))
+    v_max, w_max = _input_limits(data, where)
     leader_law = None
     leader_v = leader_w = None
     if data.get("leader_law") is not None:
@@ -308,11 +306,16 @@ def _ssc_from_json(raw: Any, where: str) -> SscSpec:
         if half < 0:
             raise CertificateFormatError(f"{where}.arcs.{key}: negative half-width")
         arcs.append((centre, half))
-    limits = _obj(data.get("input_limits") or {}, {"v_max", "w_max"}, f"{where}.input_limits")
-    v_max, w_max = (None if limits.get(k) is None else parse_rational(limits[k], f"{where}.input_limits.{k}")
-                    for k in ("v_max", "w_max"))
+    v_max, w_max = _input_limits(data, where)
     return SscSpec(data["name"], data["robot"], (leaders[0], leaders[1]), k1, d, l_d, side, e_l, (v_i, v_j), w_i,
                    tuple(arcs), v_max, w_max)
+
+
+def _input_limits(data: Mapping[str, Any], where: str) -> tuple[Fraction | None, Fraction | None]:
+    """``(v_max, w_max)`` of a spec's optional ``input_limits`` object (None: no limit recorded)."""
+    limits = _obj(data.get("input_limits") or {}, {"v_max", "w_max"}, f"{where}.input_limits")
+    return tuple(None if limits.get(k) is None else parse_rational(limits[k], f"{where}.input_limits.{k}")
+                 for k in ("v_max", "w_max"))
 
 
 def _pair(raw: Any, where: str) -> tuple[Fraction, Fraction]:

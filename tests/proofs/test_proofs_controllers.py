@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import copy
-import math
 from fractions import Fraction
 
-import mpmath
 import pytest
+from formcert_arcs import outward_arc
 
 from proofs.certificate import AngleRecast, Certificate, Claim, SystemSpec, certificate_from_json, certificate_to_json
 from proofs.checker import check_certificate
@@ -18,16 +17,6 @@ from proofs.polynomial import Polynomial
 F = Fraction
 
 
-def _outward_arc(centre: Fraction, half: Fraction):
-    iv = mpmath.iv
-    with mpmath.workprec(80):
-        t = iv.mpf([float(centre - half) - 1e-12, float(centre + half) + 1e-12])
-        c, s = iv.cos(t), iv.sin(t)
-        grid = 10**9
-        box = lambda x: (F(math.floor(float(x.a) * grid) - 1, grid), F(math.ceil(float(x.b) * grid) + 1, grid))
-        return box(c), box(s)
-
-
 SPEC = SbcSpec("SB12", "R2", "R1", F(1), F(1), F(1, 10), F(1), F(157, 100), F(1, 500), F(1, 100),
                (F(9, 20), F(11, 20)), (F(-1, 10), F(1, 10)))
 
@@ -36,7 +25,7 @@ def _system(spec: SbcSpec) -> SystemSpec:
     derived = derive_sbc(spec)
     box = dict(derived.exact_box)
     for c_name, s_name, centre, half in derived.arcs:
-        box[c_name], box[s_name] = _outward_arc(centre, half)
+        box[c_name], box[s_name] = outward_arc(centre, half)
     return SystemSpec(("s_e", "c_e"), derived.parameters, derived.dynamics, (F(0), F(1)),
                       tuple(box[p] for p in derived.parameters), (AngleRecast("e", "s_e", "c_e"),))
 
