@@ -40,6 +40,9 @@ demo: $(VENV)/.installed
 	$(BIN)/verify check-composition $(CERTIFIED_EXAMPLE) --no-switched --json out/composition_certified.json \
 	  --certificates out/certificates_certified; echo "check-composition exit code $$?"
 	$(BIN)/verify simulate $(CERTIFIED_EXAMPLE) --plot out/three_robots_certified.png --json out/simulation_certified.json
+	@# the whole run, sampled: true state (alarms if the certified run fails) and EKF in the loop, beside it
+	$(BIN)/verify montecarlo $(CERTIFIED_EXAMPLE) --run -n 200 --composition out/composition_certified.json \
+	  --json out/montecarlo_run.json --plot out/montecarlo_run.png
 
 lint: $(VENV)/.installed-test
 	$(BIN)/ruff check .

@@ -24,7 +24,8 @@ from .kinds import sim_kind
 from .metrics import controller_outputs
 
 __all__ = ["plot_simulation", "plot_montecarlo", "save_figure", "figure_bytes", "simulation_figure",
-           "montecarlo_figure", "montecarlo_plot_bytes", "wrap_degrees", "PALETTE"]
+           "montecarlo_figure", "montecarlo_plot_bytes", "run_montecarlo_figure", "run_montecarlo_plot_bytes",
+           "wrap_degrees", "PALETTE"]
 
 #: Okabe & Ito's colour-blind-safe palette
 PALETTE = ("#0072B2", "#E69F00", "#009E73", "#D55E00", "#CC79A7", "#56B4E9", "#F0E442", "#000000")
@@ -335,6 +336,55 @@ def montecarlo_plot_bytes(result, path: str | Path) -> bytes:
     """The file :func:`plot_montecarlo` would write to ``path``, as bytes (for an atomic write)."""
     plt = _pyplot()
     fig = montecarlo_figure(result)
+    try:
+        return figure_bytes(fig, path)
+    finally:
+        plt.close(fig)
+
+
+def run_montecarlo_figure(result):
+    """The whole-run Monte Carlo figure: outcome counts per variant (ideal, EKF) and the histogram of every
+    run's smallest separation margin [m] (0: two robots at ``r_i + r_j + clearance``)."""
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(12, 4.4))
+    keys = [k for k in ("ideal", "ekf") if k in result.summary]
+    labels = ("reached the goal", "certified side", "separation kept")
+    width = 0.8 / max(len(keys), 1)
+    for k, key in enumerate(keys):
+        s = result.summary[key]
+        counts = [s["reached"], s["side"], s["separation"]]
+        xs = np.arange(3) + (k - (len(keys) - 1) / 2) * width
+        left.bar(xs, counts, width, color=PALETTE[k], hatch=("", "//")[k % 2], edgecolor="k",
+                 label=f"{'true state' if key == 'ideal' else 'EKF in the loop'} ({s['runs']} runs)")
+        for x, c in zip(xs, counts, strict=True):
+            left.annotate(str(c), (x, c), ha="center", va="bottom", fontsize=8)
+    left.set_xticks(np.arange(3), labels)
+    left.set_ylabel("runs")
+    left.set_title(f"whole-run outcomes (run claim {'CERTIFIED' if result.certified else 'not certified'})",
+                   fontsize=10)
+    left.legend(fontsize=8)
+    margins = {key: np.array([r["min_separation_margin"] for r in result.runs if r["ekf"] == (key == "ekf")])
+               for key in keys}
+    finite = np.concatenate([m[np.isfinite(m)] for m in margins.values()] or [np.zeros(0)])
+    edges = np.histogram_bin_edges(finite, bins=40) if len(finite) else 40  # one set of bins for both variants
+    for k, key in enumerate(keys):
+        m = margins[key][np.isfinite(margins[key])]
+        if len(m):
+            right.hist(m, bins=edges, color=PALETTE[k], alpha=0.6, histtype="stepfilled", edgecolor="k",
+                       hatch=("", "//")[k % 2], label="true state" if key == "ideal" else "EKF in the loop")
+    right.axvline(0.0, color="k", ls="--", label="required distance")
+    right.set_xlabel("smallest separation margin over the run [m]")
+    right.set_ylabel("runs")
+    right.set_title("closest approach of any two robots, minus r_i + r_j + clearance", fontsize=10)
+    right.legend(fontsize=8)
+    fig.tight_layout()
+    return fig
+
+
+def run_montecarlo_plot_bytes(result, path: str | Path) -> bytes:
+    """:func:`run_montecarlo_figure` as the bytes of a PNG or SVG file (by ``path``'s suffix)."""
+    plt = _pyplot()
+    fig = run_montecarlo_figure(result)
     try:
         return figure_bytes(fig, path)
     finally:

@@ -26,8 +26,8 @@ from hybrid.formation import Formation
 from .batch import SimulationOptions, simulate
 from .kinds import SIM_KINDS
 
-__all__ = ["GoalTarget", "RunMonteCarloOptions", "RunMonteCarloResult", "sample_initial_set", "run_campaign",
-           "goal_checks", "goal_target"]
+__all__ = ["GoalTarget", "RunMonteCarloOptions", "RunChunkPayload", "RunMonteCarloResult", "sample_initial_set",
+           "chunk_generator", "run_chunk", "is_alarm", "combine", "reproduce_run", "goal_checks", "goal_target"]
 
 
 @dataclass(frozen=True)
@@ -48,17 +48,34 @@ class GoalTarget:
 
 @dataclass(frozen=True)
 class RunMonteCarloOptions:
-    """Runs, seed, simulated seconds (None: the config's) and copies simulated together."""
+    """How a whole-run campaign runs.
+
+    ``n_runs`` initial states, campaign ``seed``, simulated seconds (None: the config's), initial states per
+    chunk (results depend on it, never on the executor) and whether every initial state is also run with the
+    EKF in the loop.
+    """
 
     n_runs: int = 200
     seed: int = 0
     duration: float | None = None
     chunk: int = 250
-    ekf: bool = True  # also run every initial state with the EKF in the loop
+    ekf: bool = True
+
+
+@dataclass(frozen=True)
+class RunChunkPayload:
+    """What every chunk of a whole-run campaign shares (picklable: chunks may run in worker processes)."""
+
+    formation: Formation
+    targets: tuple[GoalTarget, ...]
+    certified: bool
+    options: RunMonteCarloOptions
 
 
 @dataclass(frozen=True)
 class RunMonteCarloResult:
+    """Per-run rows (ideal and EKF), their summary, the soundness alarms and how the campaign ran."""
+
     runs: tuple[dict, ...]
     summary: dict
     alarms: tuple[dict, ...]
@@ -133,58 +150,93 @@ def _required(formation: Formation) -> np.ndarray:
     return radii[:, None] + radii[None, :] + formation.clearance
 
 
-def run_campaign(formation: Formation, targets: tuple[GoalTarget, ...], certified: bool,
-                 options: RunMonteCarloOptions = RunMonteCarloOptions(), progress=None) -> RunMonteCarloResult:
-    """Simulate ``n_runs`` initial states (ideal and, optionally, EKF); see the module docstring."""
-    say = progress or (lambda msg: None)
-    rng = np.random.default_rng(options.seed)
+def chunk_generator(seed: int, chunk_index: int) -> np.random.Generator:
+    """The stream chunk ``chunk_index`` of a campaign with ``seed`` draws from (as ``verify.campaign`` makes it)."""
+    return np.random.Generator(np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(chunk_index,))))
+
+
+def run_chunk(chunk, payload: RunChunkPayload) -> dict:
+    """Simulate one chunk of initial states (ideal, then EKF) and check each run (see the module docstring).
+
+    ``chunk`` is a :class:`verify.campaign.Chunk` (anything with ``rng()``, ``index``, ``start`` and
+    ``size``): its stream draws the initial poses, then the simulation seed shared by both variants.
+    """
+    formation, opts = payload.formation, payload.options
+    rng = chunk.rng()
+    poses0 = sample_initial_set(formation, chunk.size, rng)
+    sim_seed = int(rng.integers(0, 2**31 - 1))
     need = _required(formation)
     iu = np.triu_indices(len(formation.robots), 1)
     desired = formation.mode(formation.desired_mode)
     names = [r.name for r in formation.robots]
-    runs: list[dict] = []
-    alarms: list[dict] = []
-    done = 0
-    chunk_no = 0
-    while done < options.n_runs:
-        n = min(options.chunk, options.n_runs - done)
-        poses0 = sample_initial_set(formation, n, rng)
-        chunk_seed = int(rng.integers(0, 2**31 - 1))
-        for ekf in ((False, True) if options.ekf else (False,)):
-            margin = np.full(n, np.inf)
+    rows = []
+    for ekf in (False, True) if opts.ekf else (False,):
+        margin = np.full(chunk.size, np.inf)
 
-            def observer(step, t, poses, est, active, v, w, margin=margin):
-                dx = poses[:, :, None, 0] - poses[:, None, :, 0]
-                dy = poses[:, :, None, 1] - poses[:, None, :, 1]
-                slack = np.hypot(dx, dy) - need[None]
-                np.minimum(margin, slack[:, iu[0], iu[1]].min(axis=1), out=margin)
+        def observer(step, t, poses, est, active, v, w, margin=margin):
+            dx = poses[:, :, None, 0] - poses[:, None, :, 0]
+            dy = poses[:, :, None, 1] - poses[:, None, :, 1]
+            slack = np.hypot(dx, dy) - need[None]
+            np.minimum(margin, slack[:, iu[0], iu[1]].min(axis=1), out=margin)
 
-            res = simulate(formation, SimulationOptions(n_copies=n, seed=chunk_seed, ekf=ekf, duration=options.duration,
-                                                        record=False), poses0, observer=observer)
-            final = res.final_poses
-            in_goal, side_ok = goal_checks(formation, final, targets)
-            mode_ok = np.ones(n, dtype=bool)
-            for f, robot in enumerate(res.followers):
-                want = res.palettes[f].index(desired.controller_of(robot))
-                mode_ok &= res.final_active[:, f] == want
-            reached = in_goal & mode_ok & ~res.nonfinite
-            sep_ok = margin >= 0
-            for i in range(n):
-                row = {"run": done + i, "chunk": chunk_no, "seed": chunk_seed, "index_in_chunk": i,
-                       "ekf": ekf, "reached": bool(reached[i]), "side": bool(side_ok[i]),
-                       "separation": bool(sep_ok[i]), "min_separation_margin": float(margin[i]),
-                       "initial_poses": {nm: [float(x) for x in poses0[i, k]] for k, nm in enumerate(names)}}
-                runs.append(row)
-                if certified and not ekf and not (reached[i] and sep_ok[i]):
-                    alarms.append(row)
-        done += n
-        chunk_no += 1
-        say(f"whole-run Monte Carlo: {done}/{options.n_runs} initial states")
+        res = simulate(formation, SimulationOptions(n_copies=chunk.size, seed=sim_seed, ekf=ekf,
+                                                    duration=opts.duration, record=False), poses0, observer=observer)
+        in_goal, side_ok = goal_checks(formation, res.final_poses, payload.targets)
+        mode_ok = np.ones(chunk.size, dtype=bool)
+        for f, robot in enumerate(res.followers):
+            mode_ok &= res.final_active[:, f] == res.palettes[f].index(desired.controller_of(robot))
+        reached = in_goal & mode_ok & ~res.nonfinite
+        for i in range(chunk.size):
+            rows.append({"run": chunk.start + i, "chunk": chunk.index, "index_in_chunk": i, "sim_seed": sim_seed,
+                         "ekf": ekf, "reached": bool(reached[i]), "side": bool(side_ok[i]),
+                         "separation": bool(margin[i] >= 0), "min_separation_margin": float(margin[i]),
+                         "final_mode_desired": bool(mode_ok[i]), "nonfinite": bool(res.nonfinite[i]),
+                         "initial_poses": {nm: [float(x) for x in poses0[i, k]] for k, nm in enumerate(names)}})
+    return {"rows": rows}
+
+
+def is_alarm(row: dict, certified: bool) -> bool:
+    """A soundness alarm: the run claim is CERTIFIED and an ideal run missed the goal or came too close."""
+    return certified and not row["ekf"] and not (row["reached"] and row["separation"])
+
+
+def combine(chunk_results, payload: RunChunkPayload) -> RunMonteCarloResult:
+    """The campaign's result from its chunks' results, in chunk order."""
+    runs = [row for r in chunk_results for row in r["rows"]]
     summary = {}
-    for ekf in ((False, True) if options.ekf else (False,)):
+    for ekf in (False, True) if payload.options.ekf else (False,):
         rows = [r for r in runs if r["ekf"] == ekf]
-        key = "ekf" if ekf else "ideal"
-        summary[key] = {"runs": len(rows), "reached": sum(r["reached"] for r in rows),
-                        "side": sum(r["side"] for r in rows), "separation": sum(r["separation"] for r in rows),
-                        "min_separation_margin": min((r["min_separation_margin"] for r in rows), default=None)}
-    return RunMonteCarloResult(tuple(runs), summary, tuple(alarms), certified, options)
+        summary["ekf" if ekf else "ideal"] = {
+            "runs": len(rows), "reached": sum(r["reached"] for r in rows), "side": sum(r["side"] for r in rows),
+            "separation": sum(r["separation"] for r in rows),
+            "min_separation_margin": min((r["min_separation_margin"] for r in rows), default=None)}
+    alarms = tuple(r for r in runs if is_alarm(r, payload.certified))
+    return RunMonteCarloResult(tuple(runs), summary, alarms, payload.certified, payload.options)
+
+
+@dataclass(frozen=True)
+class _Chunk:
+    """A chunk as :mod:`verify.campaign` plans it (this floor does not import the campaign engine)."""
+
+    index: int
+    start: int
+    size: int
+    seed: int
+
+    def rng(self) -> np.random.Generator:
+        return chunk_generator(self.seed, self.index)
+
+
+def reproduce_run(payload: RunChunkPayload, run: int) -> dict:
+    """Re-simulate the chunk that ran initial state ``run`` and return that run's rows (ideal, EKF).
+
+    The guards read noisy sensors, so a run depends on its chunk's whole random stream: the chunk is
+    re-run as the campaign ran it (same seed, same chunk size), which reproduces every row exactly.
+    """
+    opts = payload.options
+    if not 0 <= run < opts.n_runs:
+        raise ValueError(f"run {run} is not in 0..{opts.n_runs - 1}")
+    index = run // opts.chunk
+    start = index * opts.chunk
+    chunk = _Chunk(index, start, min(opts.chunk, opts.n_runs - start), opts.seed)
+    return {"rows": [r for r in run_chunk(chunk, payload)["rows"] if r["run"] == run]}

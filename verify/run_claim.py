@@ -23,8 +23,9 @@ The claim is a chain of steps, each a certificate (CERTIFIED only if every step 
     :mod:`verify.separation` over every pair of robots, each in the region the run can put it in, and over
     the desired mode's goal.
 
-Assumptions stated with the verdict: the certificates are for the continuous-time loop (the simulator's
-30 Hz camera loop is cross-checked by ``verify montecarlo --run``); the reference robot's inputs are
+Assumptions stated with the verdict (and :data:`LOOP`, its label): the certificates are for the
+continuous-time loop on the true relative poses (the simulator's 30 Hz camera loop, with and without the EKF,
+is cross-checked by ``verify montecarlo --run``); the reference robot's inputs are
 within the config's ``assumptions``; obstacles, when the config has any, are not bounded relative to the
 formation (their transitions stay INCONCLUSIVE).
 """
@@ -56,11 +57,17 @@ from verify.transitions import (
 )
 
 __all__ = ["RunStep", "RunClaim", "decide_run", "initial_step", "relative_boxes", "run_to_json", "transitions_to_json",
-           "initial_boxes", "ASSUMPTIONS"]
+           "initial_boxes", "ASSUMPTIONS", "LOOP"]
+
+#: which loop the run claim is about, printed beside its verdict (the label, not a footnote)
+LOOP = "ideal loop: continuous time, true relative poses"
 
 ASSUMPTIONS = (
     "continuous-time loop: the certificates do not model the 30 Hz camera sampling (cross-checked by "
     "`verify montecarlo --run`)",
+    "true relative poses: the laws and guards read the robots' true relative poses; the EKF's estimates of the "
+    "leaders' velocities and the camera's noise are not modelled (`verify montecarlo --run` reports the EKF loop "
+    "beside the ideal one, and only the ideal one can raise an alarm)",
     "the reference robot's inputs stay within the config's assumptions (V_min..V_max, |w| <= W_max)",
     "a follower's certificates hold while its leaders are in their certified goals (leaders start there)",
 )
@@ -417,7 +424,7 @@ def run_to_json(run: RunClaim, files: dict[str, str] | None = None) -> dict:
               "certificate": files.get(s.id), "files": _step_files(s, files), "witness": s.witness}
              for s in run.steps]
     return {
-        "verdict": run.verdict.name, "reason": run.reason, "assumptions": list(ASSUMPTIONS),
+        "verdict": run.verdict.name, "loop": LOOP, "reason": run.reason, "assumptions": list(ASSUMPTIONS),
         "initial_set": run.initial_set, "executed": run.executed, "entered_in_domain": list(run.entered_in_domain),
         "chains": {r: {**c, "files": sorted({p for st in steps if r in st["robots"] for p in st["files"]})}
                    for r, c in run.chains.items()},

@@ -91,3 +91,96 @@ def test_simulate_ends_in_the_certified_triangle(tmp_path, capsys):
     assert cross > 0.5  # left of R1 -> R2: the certified triangle, not its mirror (sign of the SSC determinant)
     bearing = math.degrees(math.atan2(py - c1[1], px - c1[0]) - c1[2]) % 360
     assert bearing == pytest.approx(155.545, abs=2.0)  # the bearing SB13's goal and S13S23's equilibrium share
+
+
+# ---- whole-run Monte Carlo (verify montecarlo --run) -------------------------------------------------
+def _report_file(tmp_path, data, edit=None):
+    data = json.loads(json.dumps(data))
+    if edit is not None:
+        edit(data)
+    path = tmp_path / "composition.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_montecarlo_run_has_no_alarm_and_every_run_is_reproduced(certified, tmp_path, capsys):
+    from sim.run_montecarlo import RunChunkPayload, RunMonteCarloOptions, reproduce_run
+    from verify.commands.montecarlo_run import targets_from_report
+
+    formation, _, data = certified
+    report, out, plot = _report_file(tmp_path, data), tmp_path / "run.json", tmp_path / "run.png"
+    code = main(["montecarlo", str(CERTIFIED), "--run", "-n", "6", "--chunk-size", "4", "--seed", "3",
+                 "--duration", "20", "--composition", str(report), "--json", str(out), "--plot", str(plot), "--quiet"])
+    printed = capsys.readouterr().out
+    assert code == 0, printed
+    result = json.loads(out.read_text())
+    assert result["format"] == "formcert-montecarlo-run/1" and result["run_verdict"] == "CERTIFIED"
+    assert result["seed"] == 3 and result["chunk_size"] == 4 and "numpy" in result["versions"]
+    ideal = result["summary"]["ideal"]
+    assert ideal == {**ideal, "runs": 6, "reached": 6, "side": 6, "separation": 6} and result["alarms"] == []
+    assert len(result["runs"]) == 12 and {r["chunk"] for r in result["runs"]} == {0, 1}
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # any run, ideal and EKF, is re-simulated from (seed, chunk size, run) alone
+    payload = RunChunkPayload(formation, targets_from_report(formation, data), True,
+                              RunMonteCarloOptions(n_runs=6, seed=3, duration=20.0, chunk=4))
+    again = reproduce_run(payload, 5)["rows"]
+    assert again == [r for r in result["runs"] if r["run"] == 5] and len(again) == 2
+
+
+def _claim_the_mirror_side(data):
+    for entry in data["controllers"]:
+        if entry["kind"] == "SSC":
+            entry["goal"]["side"] = {"left": "right", "right": "left"}[entry["goal"]["side"]]
+
+
+def test_montecarlo_run_alarms_when_the_runs_contradict_a_certified_claim(certified, tmp_path, capsys):
+    _, _, data = certified
+    # a report that claims the mirror triangle: the runs end on the side that was really certified
+    report = _report_file(tmp_path, data, _claim_the_mirror_side)
+    args = ["montecarlo", str(CERTIFIED), "--run", "-n", "3", "--duration", "20", "--composition", str(report),
+            "--quiet"]
+    assert main(args) == 1
+    printed = capsys.readouterr().out
+    assert printed.count("SOUNDNESS ALARM") == 3 and "3 soundness alarm(s)" in printed
+    assert "certified side 0/3" in printed
+    # the same runs under a run claim that is not CERTIFIED are reported, not alarms
+    loose = json.loads(report.read_text())
+    loose["run"]["verdict"] = "INCONCLUSIVE"
+    report.write_text(json.dumps(loose))
+    assert main(args) == 0
+    printed = capsys.readouterr().out
+    assert "SOUNDNESS ALARM" not in printed and "reached the desired goal 0/3" in printed
+
+
+def test_montecarlo_run_refuses_a_report_of_another_config(certified, tmp_path, capsys):
+    _, _, data = certified
+
+    def moved(d):
+        d["run"]["initial_set"]["R3"]["pose"][0] += 0.5
+
+    report = _report_file(tmp_path, data, moved)
+    code = main(["montecarlo", str(CERTIFIED), "--run", "-n", "2", "--composition", str(report)])
+    err = capsys.readouterr().err
+    assert code == 2 and "run.initial_set.R3" in err and "another config" in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--chunk-size", "0"], "--chunk-size 0: must be positive"),
+    (["--controller", "SB13"], "--controller: not used with --run"),
+    (["--json", "/no/such/dir/run.json"], "--json"),
+    (["--plot", "run.pdf"], ".png or .svg"),
+])
+def test_montecarlo_run_bad_flags_are_one_line_errors_before_any_work(certified, tmp_path, capsys, extra, needle):
+    _, _, data = certified
+    report = _report_file(tmp_path, data)
+    code = main(["montecarlo", str(CERTIFIED), "--run", "-n", "2", "--composition", str(report), *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+
+
+def test_montecarlo_run_refuses_a_report_without_a_run_claim(tmp_path, capsys):
+    bad = tmp_path / "old.json"
+    bad.write_text(json.dumps({"controllers": [], "run": {"verdict": "MAYBE"}}))
+    code = main(["montecarlo", str(CERTIFIED), "--run", "-n", "2", "--composition", str(bad)])
+    err = capsys.readouterr().err
+    assert code == 2 and "run.verdict" in err and len(err.strip().splitlines()) == 1

@@ -15,6 +15,7 @@ from verify.composition import (
     write_certificates,
 )
 from verify.formation.domains import DomainOptions
+from verify.run_claim import LOOP
 
 from ._common import (
     OutputError,
@@ -213,7 +214,8 @@ def _format_run(run) -> list[str]:
     if len(run.chains) > 1:
         for r, c in run.chains.items():
             out.append(f"  chain of {r} ({', '.join(c['robots'])}): {c['verdict']}")
-    out.append(f"run: {run.verdict.name}" + (f" ({run.reason})" if run.verdict.name != "CERTIFIED" else ""))
+    out.append(f"run: {run.verdict.name} for the {LOOP}" + (f" ({run.reason})" if run.verdict.name != "CERTIFIED"
+                                                              else ""))
     import textwrap
 
     wrapped = []
