@@ -12,7 +12,7 @@ from .batch import SimulationResult
 from .controllers import wrap_angle
 from .kinds import SIM_KINDS
 
-__all__ = ["controller_outputs", "final_outputs", "hold_recovery", "estimation_errors", "summary"]
+__all__ = ["controller_outputs", "final_outputs", "final_shape", "hold_recovery", "estimation_errors", "summary"]
 
 
 def controller_outputs(result: SimulationResult, formation: Formation, name: str) -> dict[str, np.ndarray]:
@@ -128,6 +128,7 @@ def summary(result: SimulationResult, formation: Formation, copy: int = 0) -> di
         "duration": float(result.times[-1]),
         "versions": result.versions,
         "final_outputs": final_outputs(result, formation, copy) if result.poses is not None else {},
+        "final_shape": final_shape(result, formation, copy),
         "final_mode": result.mode_names[int(result.mode_index[-1, copy])] if result.mode_index is not None else None,
         "mode_sequence": [{"time": t, "mode": m} for t, m in seq],
         "switches": [vars(e) for e in result.switches if e.copy == copy],
@@ -142,3 +143,40 @@ def summary(result: SimulationResult, formation: Formation, copy: int = 0) -> di
         "nonfinite": bool(result.nonfinite[copy]),
         "nonfinite_copies": [int(n) for n in np.flatnonzero(result.nonfinite)],
     }
+
+
+def final_shape(result: SimulationResult, formation: Formation, copy: int = 0) -> dict[str, dict]:
+    """Where every follower of the desired mode ends, seen from each of its leaders, and on which side.
+
+    Per follower robot: for every leader of its desired-mode controller, the final distance of the
+    follower's controlled point from the leader's centre [m] and its bearing in the leader's frame [deg,
+    in [0, 360)]; for a controller with two leaders and a ``side`` (SSC), the sign of the orientation of
+    the triangle (leader 0, leader 1, follower point) and the side it names (``left``: the point is left of
+    the directed line from leader 0 to leader 1, as the certificates' ``side``), beside the config's.
+    """
+    index = {r: k for k, r in enumerate(result.robots)}
+    poses = result.final_poses[copy]
+    desired = formation.mode(formation.desired_mode)
+    out = {}
+    for robot, cname in desired.assignment:
+        ctrl = formation.controller(cname)
+        leaders = tuple(ctrl.leaders)
+        if not leaders:
+            continue
+        x, y, th = poses[index[robot]]
+        d = formation.robot(robot).d
+        px, py = x + d * math.cos(th), y + d * math.sin(th)
+        entry = {"controller": cname, "kind": ctrl.kind, "from": {}}
+        for leader in leaders:
+            lx, ly, lth = poses[index[leader]]
+            entry["from"][leader] = {"distance": float(math.hypot(px - lx, py - ly)),
+                                     "bearing_deg": math.degrees(math.atan2(py - ly, px - lx) - lth) % 360.0}
+        side = getattr(ctrl, "side", None)
+        if side is not None and len(leaders) == 2:
+            (ax, ay, _), (bx, by, _) = poses[index[leaders[0]]], poses[index[leaders[1]]]
+            cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+            entry["orientation"] = float(cross)
+            entry["side"] = "left" if cross > 0 else "right"
+            entry["config_side"] = side
+        out[robot] = entry
+    return out
