@@ -49,16 +49,7 @@ FLOORS = {
 KNOWN: dict[str, set[tuple[str, str]]] = {
     "floor": set(),
     "private": set(),
-    # Left: the switched-system analysis of Section 3.2 is about one configuration (an SSC follower whose
-    # leaders run SBC) and evaluates both laws on float, CasADi, interval and dual backends, for which no kind
-    # facet exists yet.
-    "dispatch": {
-        ('verify.formation.switched.candidate18', ''),
-        ('verify.formation.switched.enclosures', ''),
-        ('verify.formation.switched.geometry', ''),
-        ('verify.formation.switched.problem', ''),
-        ('verify.formation.switched.recast', ''),
-    },
+    "dispatch": set(),
     "size": set(),
 }
 #: cycles still being removed (the domains <-> ssc/sdoc/navigation one is broken by the kit and the kinds registry)

@@ -4,18 +4,18 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
 
 import pytest
+from formcert_kinds import Polar, PolarKind
 
 import hybrid.formation
 from hybrid.config import ConfigError, load_config, load_config_text
 from hybrid.derivation import FormationDerivation
 from hybrid.kinds import KINDS, ControllerKind, kind_of, of_kind, register, unregister
 from hybrid.kinds import sbc as sbc_kind
-from hybrid.schema_fields import Angle, Name, Positive, StrictModel, doc_field
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = sorted((ROOT / "examples").glob("*.yaml"))
@@ -72,59 +72,7 @@ def test_sbc_goal_point_turns_with_the_leader():
     assert sbc_kind.KIND.desired_point(ctrl, {}) is None
 
 
-# -- a kind registered by a test: config loading and derivation pick it up with no other file touched ----
-class PolarSpec(StrictModel):
-    """Test kind: separation-bearing control with one gain for both outputs."""
-
-    type: Literal["Polar"] = doc_field("controller kind")
-    robot: Name = doc_field("the follower's id")
-    leader: Name = doc_field("the leader's id")
-    l_d: Positive = doc_field("desired separation", "m")
-    psi_d: Angle = doc_field("desired bearing", "deg")
-    k: Positive = doc_field("gain of both outputs", "1/s")
-
-
-@dataclass(frozen=True)
-class Polar:
-    name: str
-    robot: str
-    leader: str
-    l_d: float
-    psi_d: float
-    k: float
-    kind: str = field(default="Polar", init=False)
-
-    @property
-    def leaders(self) -> tuple[str, ...]:
-        return (self.leader,)
-
-    def as_sbc(self) -> sbc_kind.SBC:
-        return sbc_kind.SBC(self.name, self.robot, self.leader, self.l_d, self.psi_d, self.k, self.k)
-
-
-@dataclass(frozen=True)
-class PolarKind(ControllerKind):
-    name = "Polar"
-    controller = Polar
-    spec = PolarSpec
-
-    def build(self, name, spec, ctx):
-        ctx.check_leader(spec.leader, spec.robot, f"{ctx.key}.leader")
-        ctx.check_separation(spec.l_d, f"{ctx.key}.l_d")
-        return Polar(name, spec.robot, spec.leader, float(spec.l_d), ctx.angle(spec.psi_d, f"{ctx.key}.psi_d"),
-                     float(spec.k))
-
-    def state_names(self, ctrl):
-        return sbc_kind.KIND.state_names(ctrl.as_sbc())
-
-    def desired_point(self, ctrl, leaders):
-        return sbc_kind.KIND.desired_point(ctrl.as_sbc(), leaders)
-
-    def closed_loop(self, ctrl, heading, d, model, d_float):
-        loop = sbc_kind.KIND.closed_loop(ctrl.as_sbc(), heading, d, model, d_float)
-        return dataclasses.replace(loop, kind=self.name, gains=(("k", ctrl.k),))
-
-
+# -- a kind registered by a test (tests/formcert_kinds.py): config loading and derivation pick it up ---------
 @pytest.fixture
 def polar():
     register(PolarKind())

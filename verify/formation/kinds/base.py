@@ -17,7 +17,7 @@ from ..geometry import GoalSpec, PoseBox
 from ..internal import Envelope
 from ..kit import ControllerResult, DomainOptions, Region
 
-__all__ = ["KindCertifier", "CertifyContext", "UnknownKindError"]
+__all__ = ["KindCertifier", "CertifyContext", "UnknownKindError", "LeaderFollowingLaw", "BearingSetPoint"]
 
 
 class UnknownKindError(LookupError):
@@ -51,6 +51,72 @@ class CertifyContext:
 
 
 @dataclass(frozen=True)
+class BearingSetPoint:
+    """The separation and bearing a controller holds to one leader (SBC's ``l^d``, ``psi^d``).
+
+    At equilibrium the follower's point sits at ``C_leader + l_d u(theta_leader + psi_d)``.
+    """
+
+    leader: str
+    l_d: float  # [m]
+    psi_d: float  # [rad]
+
+
+@dataclass(frozen=True)
+class LeaderFollowingLaw:
+    """The switched facet of a kind: what the Section 3.2 analysis (:mod:`verify.formation.switched`) asks of it.
+
+    The analysis studies one follower ``k`` whose desired-mode law keeps separations to two leaders ``i, j``
+    (the *shared-error* law, SSC's (7)), in every mode in which ``k`` runs a leader-following law with respect
+    to those leaders, the leaders themselves placed by the bearing laws they run in the desired mode. A kind
+    without this facet (``KindCertifier.switched is None``) is not a leader-following law there: its modes are
+    skipped with the reason. Subclass per kind; the defaults say "not this kind's role".
+
+    Attributes
+    ----------
+    shared_error : bool
+        The kind is the follower's shared-error law: its controller has ``leaders`` ``(i, j)``, ``l_d``
+        ``(l_ik^d, l_jk^d)`` and ``side``, and with its leaders at equilibrium each separation error decays
+        as ``e' = -k e``, ``k`` = :meth:`shared_gain` (SSC's (8); the exact recast of
+        :mod:`verify.formation.switched.recast` relies on it).
+    """
+
+    shared_error: bool = False
+
+    def bearing(self, ctrl) -> BearingSetPoint | None:
+        """The separation and bearing ``ctrl`` holds to one leader, or None (it holds no bearing).
+
+        A bearing law places its robot at equilibrium (the analysis puts the leaders there), takes the bearing
+        of eq. (19) when it follows leader ``i``, and is the law the V4 claim of Section 3.2 is about.
+        """
+        return None
+
+    def shared_gain(self, ctrl):
+        """The rate ``k`` of the separation errors under a shared-error law (only when :attr:`shared_error`)."""
+        raise NotImplementedError(f"{type(self).__name__} is not a shared-error law")
+
+    def velocity(self, B, ctrl, leaders, pose, d, psi_d=None) -> tuple:
+        """The inputs ``(v, w)`` of ``ctrl``'s derived law on the arithmetic backend ``B``.
+
+        Parameters
+        ----------
+        B
+            The backend (:mod:`verify.formation.switched.backends`).
+        ctrl
+            The controller.
+        leaders : tuple
+            ``(pose, (v, w))`` of each of ``ctrl.leaders``, in that order (backend numbers).
+        pose
+            The follower's centre pose ``(x, y, theta)``.
+        d
+            The follower's offset (a backend number).
+        psi_d : Fraction or None
+            For a bearing law, the bearing to use (the configured one or eq. (19)'s); None otherwise.
+        """
+        raise NotImplementedError(f"{type(self).__name__}.velocity")
+
+
+@dataclass(frozen=True)
 class KindCertifier:
     """The certification facet of one controller kind (subclass per kind; defaults: "not this kind's business").
 
@@ -76,6 +142,9 @@ class KindCertifier:
         What that row's certificate assumes, in words.
     sampled_loop : bool
         :mod:`verify.formation.sampled` builds certificates for the kind's zero-order-hold camera loop.
+    switched : LeaderFollowingLaw or None
+        The kind's role in the switched analysis of Section 3.2 (optional: None, the default, is "not a
+        leader-following law" there, and the analysis skips or refuses it with the reason).
     """
 
     kind: str
@@ -86,6 +155,7 @@ class KindCertifier:
     paper_constant: str | None = None
     theorem_condition: str = ""
     sampled_loop: bool = False
+    switched: LeaderFollowingLaw | None = None
 
     def certify(self, ctx: CertifyContext, ctrl) -> ControllerResult:
         """Domain, goal (and goal envelope) of ``ctrl``, its leaders' envelopes all in ``ctx.envelopes``."""

@@ -17,6 +17,7 @@ from fractions import Fraction
 import sympy as sp
 
 from hybrid.formation import SBC, Formation
+from hybrid.kinematics import sbc_linearization
 from proofs.verdict import Verdict
 from verify.exact_rounding import near
 
@@ -40,9 +41,10 @@ from ..kit import (
     required_orientation,
     validity_margin,
 )
-from .base import CertifyContext, KindCertifier
+from ..leader_following import controlled_point, derived_law, edge_geometry, unit_vector
+from .base import BearingSetPoint, CertifyContext, KindCertifier, LeaderFollowingLaw
 
-__all__ = ["certify_sbc", "joint_leader", "sbc_pose", "SBCCertifier", "CERTIFIER"]
+__all__ = ["certify_sbc", "joint_leader", "sbc_pose", "SBCSwitched", "SBCCertifier", "CERTIFIER"]
 
 
 def certify_sbc(formation: Formation, ctrl: SBC, leader_env: Envelope, options: DomainOptions = DomainOptions(),
@@ -168,6 +170,28 @@ def sbc_pose(leader: PoseBox, ctrl: SBC, d: float, goal: GoalSpec) -> PoseBox:
 
 
 @dataclass(frozen=True)
+class SBCSwitched(LeaderFollowingLaw):
+    """SBC in the switched analysis of Section 3.2: a bearing law, (3) on any arithmetic backend."""
+
+    def bearing(self, ctrl: SBC) -> BearingSetPoint:
+        return BearingSetPoint(ctrl.leader, ctrl.l_d, ctrl.psi_d)
+
+    def velocity(self, B, ctrl: SBC, leaders, pose, d, psi_d=None) -> tuple:
+        ((pose_i, vel_i),) = leaders
+        l, rx, ry, cpsi, spsi = edge_geometry(B, pose_i, controlled_point(B, pose, d))
+        psi = B.atan2(spsi, cpsi)
+        psi_d = B.const(to_fraction(ctrl.psi_d) if psi_d is None else psi_d)
+        # psi^d - psi as the angle from the actual to the desired bearing (principal value, no wrap)
+        cd, sd = unit_vector(B, psi_d)
+        b_ang = B.atan2(cpsi * sd - spsi * cd, cpsi * cd + spsi * sd)
+        s_ij = B.const(to_fraction(ctrl.k1)) * (B.const(to_fraction(ctrl.l_d)) - l)
+        b_ij = B.const(to_fraction(ctrl.k2)) * b_ang
+        v, w = derived_law(sbc_linearization, B)(s_ij=s_ij, b_ij=b_ij, l_ij=l, psi_ij=psi, theta_i=pose_i[2],
+                                                 theta_j=pose[2], v_i=vel_i[0], omega_i=vel_i[1], d=d)
+        return v, w
+
+
+@dataclass(frozen=True)
 class SBCCertifier(KindCertifier):
     """SBC's certification facet (see :class:`verify.formation.kinds.base.KindCertifier`)."""
 
@@ -177,6 +201,7 @@ class SBCCertifier(KindCertifier):
     paper_constant: str | None = "c1"
     theorem_condition: str = "leader in its certified goal (cascade)"
     sampled_loop: bool = True
+    switched: LeaderFollowingLaw | None = SBCSwitched()
 
     def certify(self, ctx: CertifyContext, ctrl: SBC) -> ControllerResult:
         return certify_sbc(ctx.formation, ctrl, ctx.envelopes[ctrl.leader], ctx.options,

@@ -19,13 +19,14 @@ import mpmath
 import sympy as sp
 
 from hybrid.formation import SSC, Formation
+from hybrid.kinematics import ssc_linearization
 from proofs.certificate import Claim
 from proofs.formation_claims import AngleBoundData, vertices
 from proofs.verdict import Verdict
 from verify.exact_rounding import near
 from verify.sos.certify import certify_claim
 
-from ..exact import to_sympy
+from ..exact import to_fraction, to_sympy
 from ..geometry import GoalSpec, PoseBox, direction_arc, iv_point, pose_boxes, unit
 from ..internal import Envelope, OutputBox, ssc_internal_model
 from ..kit import (
@@ -48,11 +49,12 @@ from ..kit import (
     scan_band,
     validity_margin,
 )
-from .base import CertifyContext, KindCertifier
+from ..leader_following import controlled_point, derived_law, edge_geometry
+from .base import CertifyContext, KindCertifier, LeaderFollowingLaw
 from .registry import CERTIFIERS
 
 __all__ = ["certify_ssc", "ssc_parameter_arcs", "ssc_mode", "SidedRegion", "ssc_point", "ssc_pose",
-           "side_expression", "SSCCertifier", "CERTIFIER"]
+           "side_expression", "SSCSwitched", "SSCCertifier", "CERTIFIER"]
 
 
 @dataclass(frozen=True)
@@ -268,6 +270,29 @@ def side_expression(poses, ctrl: SSC) -> sp.Expr:
 
 
 @dataclass(frozen=True)
+class SSCSwitched(LeaderFollowingLaw):
+    """SSC in the switched analysis of Section 3.2: the follower's shared-error law, (7) on any backend."""
+
+    shared_error: bool = True
+
+    def shared_gain(self, ctrl: SSC) -> float:
+        return ctrl.k1
+
+    def velocity(self, B, ctrl: SSC, leaders, pose, d, psi_d=None) -> tuple:
+        (pose_i, vel_i), (pose_j, vel_j) = leaders
+        pk = controlled_point(B, pose, d)
+        li, _, _, ci, si = edge_geometry(B, pose_i, pk)
+        lj, _, _, cj, sj = edge_geometry(B, pose_j, pk)
+        k1 = B.const(to_fraction(ctrl.k1))
+        s_ik = k1 * (B.const(to_fraction(ctrl.l_d[0])) - li)
+        s_jk = k1 * (B.const(to_fraction(ctrl.l_d[1])) - lj)
+        v, w = derived_law(ssc_linearization, B)(s_ik=s_ik, s_jk=s_jk, psi_ik=B.atan2(si, ci),
+                                                 psi_jk=B.atan2(sj, cj), theta_i=pose_i[2], theta_j=pose_j[2],
+                                                 theta_k=pose[2], v_i=vel_i[0], v_j=vel_j[0], d=d)
+        return v, w
+
+
+@dataclass(frozen=True)
 class SSCCertifier(KindCertifier):
     """SSC's certification facet (see :class:`verify.formation.kinds.base.KindCertifier`)."""
 
@@ -278,6 +303,7 @@ class SSCCertifier(KindCertifier):
     paper_constant: str | None = "c2"
     theorem_condition: str = ("leaders in their certified goals (cascade); Theorem 2.2's eps1, eps2 replaced by "
                               "the leaders' certified envelopes")
+    switched: LeaderFollowingLaw | None = SSCSwitched()
 
     def certify(self, ctx: CertifyContext, ctrl: SSC) -> ControllerResult:
         return certify_ssc(ctx.formation, ctrl, ctx.envelopes, ctx.results, ctx.options)

@@ -17,14 +17,14 @@ from fractions import Fraction
 import mpmath
 import numpy as np
 
-from hybrid.formation import SBC, Formation
+from hybrid.formation import Formation
 from proofs.verdict import Verdict, Witness
 from verify.exact_rounding import on_grid
 
 from .backends import CasadiBackend
 from .enclosures import desired_bearing, enclose, goal_error
 from .geometry import follower_quantities
-from .problem import FollowerProblem, follower_problem, leader_following_modes
+from .problem import FollowerProblem, bearing_of, follower_problem, leader_following_modes
 from .results import Candidate18Result, DecreaseWitness, ModeTest, SearchBox, SearchOptions
 
 __all__ = ["test_candidate_18"]
@@ -125,14 +125,15 @@ def test_candidate_18(formation: Formation, follower: str | None = None, box: Se
         use = [m for m in use if m in modes]
     psi_cfg = None
     for c in formation.palette(prob.follower):
-        if isinstance(c, SBC) and c.leader == prob.leaders[0]:
-            psi_cfg = c.psi_d
+        point = bearing_of(c)
+        if point is not None and point.leader == prob.leaders[0]:
+            psi_cfg = point.psi_d
     tests, v4, goals = [], [], []
     for m in use:
         tests.append(_search(prob, m, "dV/dt", box, options))
-        ctrl = formation.controller(formation.mode(m).controller_of(prob.follower))
-        if isinstance(ctrl, SBC):
-            other = "e_jk*de_jk/dt" if ctrl.leader == prob.leaders[0] else "e_ik*de_ik/dt"
+        point = bearing_of(formation.controller(formation.mode(m).controller_of(prob.follower)))
+        if point is not None:  # a bearing law (SBC): the V4 claim is about the separation it does not control
+            other = "e_jk*de_jk/dt" if point.leader == prob.leaders[0] else "e_ik*de_ik/dt"
             v4.append(_search(prob, m, other, v4_box or box, options))
             g = goal_error(prob, m)
             if g is not None:

@@ -21,7 +21,7 @@ from ..exact import to_fraction
 from .backends import IV_PREC, rational_mid
 from .enclosures import goal_error, interval_jacobian, mode_offsets
 from .polynomial_search import PolynomialSearch, polynomial_search
-from .problem import FollowerProblem, follower_problem, leader_following_modes
+from .problem import FollowerProblem, bearing_of, follower_problem, leader_following_modes
 from .recast import SOS_PARAMS, SOS_STATES, ssc_recast
 from .results import COORDS, CommonLyapunovResult, ModeOffset, NonExistenceWitness, SosAttempt, SosRegion
 
@@ -139,9 +139,9 @@ def _nonexistence(prob: FollowerProblem, offsets: list[ModeOffset], v: Fraction)
         goal = None
         g = goal_error(prob, o.mode)
         if g is not None:
-            ctrl = f.controller(f.mode(o.mode).controller_of(prob.follower))
+            point = bearing_of(f.controller(f.mode(o.mode).controller_of(prob.follower)))
             # the SBC goal: its own separation exact (error 0), the other SSC separation off by g, e_theta = 0
-            goal = ((0.0, 0.0), g, (0.0, 0.0)) if ctrl.leader == prob.leaders[0] else (g, (0.0, 0.0), (0.0, 0.0))
+            goal = ((0.0, 0.0), g, (0.0, 0.0)) if point.leader == prob.leaders[0] else (g, (0.0, 0.0), (0.0, 0.0))
         argument = (f"x* = 0 (shared errors {COORDS}) is the equilibrium of the desired mode {f.desired_mode}; "
                     f"{o.mode} moves it: d{COORDS[comp]}/dt at x* lies in [{o.offset[comp][0]:.6g}, "
                     f"{o.offset[comp][1]:.6g}] (v = {v}, w = 0). If V(x*) = 0 < V(x) for x != x* and dV/dt <= 0 "

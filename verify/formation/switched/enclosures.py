@@ -7,12 +7,12 @@ import math
 from collections.abc import Mapping
 from fractions import Fraction
 
-from hybrid.formation import SBC, Formation, ssc_point
+from hybrid.formation import Formation, ssc_point
 
 from ..exact import to_fraction
 from .backends import Dual, DualIntervalBackend, FloatBackend, IntervalBackend, interval_precision
 from .geometry import edge_geometry, equilibrium_poses, follower_quantities, mode_field, unit_vector
-from .problem import FollowerProblem, follower_problem
+from .problem import FollowerProblem, bearing_of, follower_problem
 from .results import QUANTITIES, ModeOffset
 
 __all__ = ["evaluate_point", "enclose", "desired_bearing", "ssc_goal_error", "goal_error", "mode_jacobian",
@@ -64,7 +64,7 @@ def ssc_goal_error(formation: Formation, mode: str, follower: str | None = None,
 
     (``e_jk = l_jk^d - l_jk`` for an SBC w.r.t. leader ``i``, ``e_ik`` for one w.r.t. ``j``; w = 0, e_theta = 0.)
 
-    ``None`` when the follower does not run an SBC in ``mode``. For the 3-robot example with ``d > 0``
+    ``None`` when the follower does not run an SBC (a bearing law) in ``mode``. For the 3-robot example with ``d > 0``
     this excludes 0: SB13C's goal is not the SSC's equilibrium.
     """
     prob, _ = follower_problem(formation, follower, use_eq19)
@@ -74,20 +74,21 @@ def ssc_goal_error(formation: Formation, mode: str, follower: str | None = None,
 def goal_error(prob: FollowerProblem, mode: str) -> tuple[float, float] | None:
     f = prob.formation
     ctrl = f.controller(f.mode(mode).controller_of(prob.follower))
-    if not isinstance(ctrl, SBC):
+    point = bearing_of(ctrl)
+    if point is None:
         return None
     with interval_precision():
         B = IntervalBackend
         lp = equilibrium_poses(prob, B)
-        pl = lp[ctrl.leader]
+        pl = lp[point.leader]
         c, s = unit_vector(B, pl[2] + B.const(prob.psi_d(ctrl)))
-        ld = B.const(to_fraction(ctrl.l_d))
+        ld = B.const(to_fraction(point.l_d))
         pk = (pl[0] + ld * c, pl[1] + ld * s)
         errs = []
         for leader, ldk in zip(prob.leaders, prob.ssc.l_d, strict=True):
             lk, *_ = edge_geometry(B, lp[leader], pk)
             errs.append(B.const(to_fraction(ldk)) - lk)
-        e = errs[1] if ctrl.leader == prob.leaders[0] else errs[0]
+        e = errs[1] if point.leader == prob.leaders[0] else errs[0]
         return float(e.a), float(e.b)
 
 

@@ -2,57 +2,20 @@
 
 Everything is evaluated in the reference robot's frame (reference robot at the origin with heading 0), the
 leaders at their equilibrium (headings 0). Rates come from the unicycle model (1) and the control laws
-*derived* in :mod:`hybrid.kinematics`; ``l' = (P_k - C_i).(P_k' - C_i')/l`` is plain geometry, so the
-claimed linear closed-loop dynamics (5), (8) are not assumed anywhere.
+*derived* in :mod:`hybrid.kinematics`, each robot's evaluated by its kind's switched facet
+(:meth:`verify.formation.kinds.LeaderFollowingLaw.velocity`); ``l' = (P_k - C_i).(P_k' - C_i')/l`` is plain
+geometry, so the claimed linear closed-loop dynamics (5), (8) are not assumed anywhere.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from fractions import Fraction
-from functools import cache
-
-import sympy as sp
-
-from hybrid.formation import SBC, SSC
-from hybrid.kinematics import sbc_linearization, ssc_linearization
 
 from ..exact import to_fraction
-from .problem import FollowerProblem
+from ..leader_following import controlled_point, edge_geometry, unit_vector
+from .problem import FollowerProblem, law_of, leader_set_point
 
 __all__ = ["unit_vector", "equilibrium_poses", "edge_geometry", "follower_quantities", "mode_field"]
-
-
-@cache
-def _laws() -> dict[str, tuple[tuple[str, ...], sp.Expr, sp.Expr]]:
-    out = {}
-    for name, lin in (("SBC", sbc_linearization()), ("SSC", ssc_linearization())):
-        syms = sorted(lin.v.free_symbols | lin.w.free_symbols, key=str)
-        out[name] = (tuple(str(s) for s in syms), lin.v, lin.w)
-    return out
-
-
-_LAMBDIFIED: dict[tuple[str, str], Callable] = {}
-
-
-def _law(kind: str, backend) -> Callable:
-    """The derived law ``(v, w)`` of ``kind`` as a function of keyword symbols, for ``backend``."""
-    key = (kind, type(backend).__name__ if not isinstance(backend, type) else backend.__name__)
-    if key not in _LAMBDIFIED:
-        names, v, w = _laws()[kind]
-        ns = {"sin": backend.sin, "cos": backend.cos}
-        _LAMBDIFIED[key] = (names, sp.lambdify([sp.Symbol(n, real=True) for n in names], [v, w],
-                                               modules=[ns]))
-    names, fn = _LAMBDIFIED[key]
-
-    def call(**kw):
-        return fn(*(kw[n] for n in names))
-
-    return call
-
-
-def unit_vector(B, a):
-    return B.cos(a), B.sin(a)
 
 
 def equilibrium_poses(prob: FollowerProblem, B) -> dict[str, tuple]:
@@ -61,16 +24,13 @@ def equilibrium_poses(prob: FollowerProblem, B) -> dict[str, tuple]:
     ref = f.reference.robot
     zero = B.const(Fraction(0))
     poses = {ref: (zero, zero, zero)}
-    desired = f.mode(f.desired_mode)
 
     def place(robot: str):
         if robot in poses:
             return poses[robot]
-        ctrl = f.controller(desired.controller_of(robot))
-        if not isinstance(ctrl, SBC):
-            raise NotImplementedError(f"leader {robot} must follow by SBC in the desired mode (got {ctrl.kind})")
-        cx, cy, _ = place(ctrl.leader)
-        ld, psi = B.const(to_fraction(ctrl.l_d)), B.const(to_fraction(ctrl.psi_d))
+        point = leader_set_point(f, robot)
+        cx, cy, _ = place(point.leader)
+        ld, psi = B.const(to_fraction(point.l_d)), B.const(to_fraction(point.psi_d))
         c, s = unit_vector(B, psi)
         poses[robot] = (cx + ld * c - B.const(prob.d(robot)), cy + ld * s, zero)
         return poses[robot]
@@ -80,49 +40,10 @@ def equilibrium_poses(prob: FollowerProblem, B) -> dict[str, tuple]:
     return poses
 
 
-def _point(B, pose, d):
-    c, s = unit_vector(B, pose[2])
-    return pose[0] + d * c, pose[1] + d * s
-
-
 def _point_rate(B, pose, vel, d):
     c, s = unit_vector(B, pose[2])
     v, w = vel
     return v * c - d * w * s, v * s + d * w * c
-
-
-def edge_geometry(B, pose_i, point_k):
-    """``(l, rx, ry, cos psi, sin psi)`` of the follower point seen from the leader centre."""
-    rx, ry = point_k[0] - pose_i[0], point_k[1] - pose_i[1]
-    l = B.sqrt(rx * rx + ry * ry)
-    c, s = unit_vector(B, pose_i[2])
-    return l, rx, ry, (rx * c + ry * s) / l, (-rx * s + ry * c) / l
-
-
-def _sbc_velocity(prob: FollowerProblem, B, ctrl: SBC, pose_i, vel_i, pose_j, d_j):
-    l, rx, ry, cpsi, spsi = edge_geometry(B, pose_i, _point(B, pose_j, d_j))
-    psi = B.atan2(spsi, cpsi)
-    psi_d = B.const(prob.psi_d(ctrl))
-    # psi^d - psi as the angle from the actual to the desired bearing (principal value, no wrap)
-    cd, sd = unit_vector(B, psi_d)
-    b_ang = B.atan2(cpsi * sd - spsi * cd, cpsi * cd + spsi * sd)
-    s_ij = B.const(to_fraction(ctrl.k1)) * (B.const(to_fraction(ctrl.l_d)) - l)
-    b_ij = B.const(to_fraction(ctrl.k2)) * b_ang
-    v, w = _law("SBC", B)(s_ij=s_ij, b_ij=b_ij, l_ij=l, psi_ij=psi, theta_i=pose_i[2], theta_j=pose_j[2],
-                          v_i=vel_i[0], omega_i=vel_i[1], d=d_j)
-    return v, w
-
-
-def _ssc_velocity(B, ctrl: SSC, pose_i, vel_i, pose_j, vel_j, pose_k, d_k):
-    pk = _point(B, pose_k, d_k)
-    li, _, _, ci, si = edge_geometry(B, pose_i, pk)
-    lj, _, _, cj, sj = edge_geometry(B, pose_j, pk)
-    k1 = B.const(to_fraction(ctrl.k1))
-    s_ik = k1 * (B.const(to_fraction(ctrl.l_d[0])) - li)
-    s_jk = k1 * (B.const(to_fraction(ctrl.l_d[1])) - lj)
-    v, w = _law("SSC", B)(s_ik=s_ik, s_jk=s_jk, psi_ik=B.atan2(si, ci), psi_jk=B.atan2(sj, cj), theta_i=pose_i[2],
-                          theta_j=pose_j[2], theta_k=pose_k[2], v_i=vel_i[0], v_j=vel_j[0], d=d_k)
-    return v, w
 
 
 def _velocities(prob: FollowerProblem, B, mode: str, poses: dict, v, w) -> dict[str, tuple]:
@@ -136,13 +57,12 @@ def _velocities(prob: FollowerProblem, B, mode: str, poses: dict, v, w) -> dict[
             return vel[robot]
         ctrl = f.controller(m.controller_of(robot))
         d = B.const(prob.d(robot))
-        if isinstance(ctrl, SBC):
-            vel[robot] = _sbc_velocity(prob, B, ctrl, poses[ctrl.leader], of(ctrl.leader), poses[robot], d)
-        elif isinstance(ctrl, SSC):
-            a, b = ctrl.leaders
-            vel[robot] = _ssc_velocity(B, ctrl, poses[a], of(a), poses[b], of(b), poses[robot], d)
-        else:
+        law = law_of(ctrl)
+        if law is None:
             raise NotImplementedError(f"{robot} runs {ctrl.kind} in {mode}: not a leader-following law")
+        leaders = tuple((poses[r], of(r)) for r in ctrl.leaders)
+        psi_d = prob.psi_d(ctrl) if law.bearing(ctrl) is not None else None
+        vel[robot] = law.velocity(B, ctrl, leaders, poses[robot], d, psi_d)
         return vel[robot]
 
     for r in (*prob.leaders, prob.follower):
@@ -157,7 +77,7 @@ def _rates(prob: FollowerProblem, B, mode: str, pose_k, v, w, leader_poses=None)
     vel = _velocities(prob, B, mode, poses, v, w)
     i, j = prob.leaders
     d_k = B.const(prob.d(prob.follower))
-    pk = _point(B, pose_k, d_k)
+    pk = controlled_point(B, pose_k, d_k)
     pk_dot = _point_rate(B, pose_k, vel[prob.follower], d_k)
     out = []
     for leader in (i, j):

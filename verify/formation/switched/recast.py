@@ -17,7 +17,6 @@ import numpy as np
 import sympy as sp
 
 from hybrid.derivation import exact_angle
-from hybrid.formation import SSC
 from proofs.certificate import Claim, SystemSpec
 from proofs.claims import InclusionClaimData
 from proofs.polynomial import Polynomial
@@ -26,7 +25,7 @@ from verify.exact_rounding import on_grid
 from ..exact import to_fraction
 from .backends import FloatBackend
 from .geometry import mode_field
-from .problem import FollowerProblem
+from .problem import FollowerProblem, law_of, leader_set_point
 from .results import SosRegion
 
 __all__ = ["SOS_STATES", "SOS_PARAMS", "SscRecast", "ssc_recast", "mode_fields", "recast_residual",
@@ -51,15 +50,14 @@ class SscRecast:
 def _exact_centres(prob: FollowerProblem) -> dict[str, tuple[Fraction, Fraction]] | None:
     """Leader centres at equilibrium from the config's exact decimals and degrees; None if irrational."""
     f = prob.formation
-    desired = f.mode(f.desired_mode)
     poses: dict[str, tuple[sp.Expr, sp.Expr]] = {f.reference.robot: (sp.Integer(0), sp.Integer(0))}
 
     def place(robot):
         if robot not in poses:
-            ctrl = f.controller(desired.controller_of(robot))
-            cx, cy = place(ctrl.leader)
-            a = exact_angle(ctrl.psi_d)  # the config's degrees as an exact multiple of pi
-            ld, d = (sp.Rational(str(to_fraction(x))) for x in (ctrl.l_d, f.robot(robot).d))
+            point = leader_set_point(f, robot)
+            cx, cy = place(point.leader)
+            a = exact_angle(point.psi_d)  # the config's degrees as an exact multiple of pi
+            ld, d = (sp.Rational(str(to_fraction(x))) for x in (point.l_d, f.robot(robot).d))
             poses[robot] = (sp.nsimplify(cx + ld * sp.cos(a) - d), sp.nsimplify(cy + ld * sp.sin(a)))
         return poses[robot]
 
@@ -77,12 +75,13 @@ def ssc_recast(prob: FollowerProblem, modes: list[str]) -> tuple[SscRecast | Non
     gains = []
     for m in modes:
         ctrl = f.controller(f.mode(m).controller_of(prob.follower))
-        if not isinstance(ctrl, SSC):
+        law = law_of(ctrl)
+        if law is None or not law.shared_error:
             return None, (f"{m} runs {ctrl.kind} {ctrl.name}: the polynomial recast covers SSC modes only (an SBC "
                           "needs its raw bearing error, which is not a polynomial of the shared errors)")
         if tuple(ctrl.leaders) != tuple(prob.leaders) or ctrl.l_d != prob.ssc.l_d or ctrl.side != prob.ssc.side:
             return None, f"{m}: {ctrl.name} has other leaders, separations or side than the desired SSC"
-        gains.append((m, to_fraction(ctrl.k1)))
+        gains.append((m, to_fraction(law.shared_gain(ctrl))))
     d = prob.d(prob.follower)
     if d <= 0:
         return None, "d = 0: the laws (3), (7) divide by d"
