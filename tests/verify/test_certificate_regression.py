@@ -262,3 +262,31 @@ def test_margin_shrink_beyond_tolerance_is_lost():
     lost = compare_to_baseline(report(0.9), baseline)
     assert {line.split(":", 1)[0] for line in lost} == {r["id"] for r in rows if r["verdict"] == "CERTIFIED"}
     assert all("margin shrank" in line for line in lost)
+
+
+@pytest.mark.parametrize("example", _examples())
+def test_run_verdict_per_follower_chain(example, runs):
+    """Every follower of the desired mode has its own chain: the robots it depends on, its steps, its verdict."""
+    from hybrid.config import load_config
+
+    data = runs(example)["json"]
+    formation = load_config(ROOT / "examples" / f"{example}.yaml")
+    run = data["run"]
+    followers = {r for r, _ in formation.mode(formation.desired_mode).assignment}
+    assert set(run["chains"]) == followers
+    by_id = {s["id"]: s for s in run["steps"]}
+    for robot, chain in run["chains"].items():
+        # the chain is the follower with every robot it follows, down to the reference
+        need, todo = {robot}, [robot]
+        while todo:
+            for c in formation.palette(todo.pop()):
+                for lead in c.leaders:
+                    if lead not in need:
+                        need.add(lead)
+                        todo.append(lead)
+        assert set(chain["robots"]) == need and chain["robots"][0] == formation.reference.robot
+        assert chain["verdict"] in ("CERTIFIED", "NOT CERTIFIED")
+        assert all(by_id[f]["verdict"] != "CERTIFIED" for f in chain["failing"])
+        assert (chain["verdict"] == "CERTIFIED") == (not chain["failing"])
+    certified_chains = all(c["verdict"] == "CERTIFIED" for c in run["chains"].values())
+    assert (run["verdict"] == "CERTIFIED") == certified_chains
