@@ -37,7 +37,7 @@ import math
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-from hybrid.formation import Formation
+from hybrid.formation import Formation, toposort
 from proofs.certificate import Certificate
 from proofs.interval import Constraint, leaf_violation
 from proofs.verdict import Verdict
@@ -395,12 +395,15 @@ def _chains(formation, steps) -> dict:
                         seen.add(ld)
                         todo.append(ld)
         ups[r] = seen
+    # leaders before the robots that follow them (the cascade), ties in the config's order
+    cascade = toposort([r.name for r in formation.robots],
+                       [(ld, c.robot) for c in formation.controllers for ld in c.leaders])
     out = {}
     for r, chain in ups.items():
         mine = [s for s in steps if set(s.robots) <= chain and (r in s.robots or s.kind != "separation")
                 and set(s.robots) & chain]
         ok = all(s.verdict is Verdict.CERTIFIED for s in mine)
-        out[r] = {"verdict": "CERTIFIED" if ok else "NOT CERTIFIED", "robots": sorted(chain),
+        out[r] = {"verdict": "CERTIFIED" if ok else "NOT CERTIFIED", "robots": [x for x in cascade if x in chain],
                   "steps": len(mine), "failing": [s.id for s in mine if s.verdict is not Verdict.CERTIFIED][:8]}
     return out
 
