@@ -233,18 +233,24 @@ class _HalfAngleForm:
         if any(e > 1 for pm in start for e in pm):
             raise ClaimError("not multilinear in the parameters")
 
-        def rec(k, parts, chosen):
+        # depth first, with an explicit stack (a recursive generator would pass every vertex up m levels);
+        # children are pushed in reverse so that vertices come out in the order of :func:`vertices`
+        stack = [(0, start, ())]
+        while stack:
+            k, parts, chosen = stack.pop()
             if k == m:
-                yield tuple(chosen), parts.get((), [0] * width)
-                return
+                yield chosen, parts.get((), [0] * width)
+                continue
             lo, hi = box[k]
             zero, one = {}, {}
             for pm, coeffs in parts.items():
                 (one if pm[0] else zero)[pm[1:]] = coeffs
+            keys = set(zero) | set(one)
+            children = []
             for x in ((lo,) if lo == hi else (lo, hi)):
                 num, q = x.numerator, x.denominator
                 merged = {}
-                for key in set(zero) | set(one):
+                for key in keys:
                     a, b = zero.get(key), one.get(key)
                     if a is None:
                         merged[key] = [num * y for y in b]
@@ -252,9 +258,8 @@ class _HalfAngleForm:
                         merged[key] = [q * y for y in a]
                     else:
                         merged[key] = [q * y + num * z for y, z in zip(a, b, strict=True)]
-                yield from rec(k + 1, merged, chosen + [x])
-
-        yield from rec(0, start, [])
+                children.append((k + 1, merged, (*chosen, x)))
+            stack.extend(reversed(children))
 
 
 def positive_by_descartes(coeffs: list[int], lo: Fraction, hi: Fraction) -> bool:

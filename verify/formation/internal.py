@@ -179,29 +179,20 @@ def _sbc_symbolic(k1: Fraction, l_d: Fraction, d: Fraction, law_w, law_v):
     return e_dot, v_follower, w_follower
 
 
-def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, box: OutputBox,
-                       bearings: tuple[tuple[float, float], tuple[float, float]],
-                       relative_heading: tuple[float, float], law_w: sp.Expr | None = None,
-                       orientation: int | None = None) -> tuple[InternalModel, Polynomial, int]:
-    """Internal dynamics of S_ikS_jkC, :math:`e = \\theta_i - \\theta_k` (first leader), time-rescaled.
+@lru_cache(maxsize=32)
+def _ssc_recast(k1: Fraction, d: Fraction, law_w: sp.Expr | None) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
+    """``(num, num_v, den)`` of the SSC laws in the recast parameters: ``w = num/den``, ``v = num_v/den``.
 
-    The law divides by :math:`d\\sin(\\gamma_{jk} - \\gamma_{ik})`, which does not depend on :math:`e`.
-    The returned system is the internal dynamics multiplied by ``orientation * den`` (``den`` that
-    denominator as a polynomial in the parameters, ``orientation`` its sign on the box): a positive
-    time rescaling, which preserves invariant and attracting sets. Returns ``(model, D, orientation)``
-    with ``D = orientation * den``, whose positivity on the box must be certified separately.
-
-    ``bearings`` are ``(centre, half-width)`` of the actual bearings psi_ik, psi_jk; ``relative_heading``
-    the same for theta_i - theta_j (Theorem 2.2's :math:`\\delta_\\theta`).
+    Depends on the gain, ``d`` and the law only, not on the box: the domain search rebuilds the model at
+    many box sizes and reuses this (the sympy expansion is most of a model's cost).
     """
     w_law = law_w if law_w is not None else _derived_ssc_w()
     sym = {str(s): s for s in w_law.free_symbols}
     get = lambda n: sym.get(n, sp.Symbol(n, real=True))
-    vi, vj, wi, eli, elj, cpi, spi, cpj, spj, cdt, sdt = (sp.Symbol(p, real=True) for p in SSC_PARAMETERS)
+    vi, vj, _, eli, elj, cpi, spi, cpj, spj, cdt, sdt = (sp.Symbol(p, real=True) for p in SSC_PARAMETERS)
     dt = sp.Symbol("dtheta", real=True)
-    k1 = _q(to_fraction(ctrl.k1))
     subs = {
-        get("s_ik"): k1 * eli, get("s_jk"): k1 * elj, get("d"): _q(to_fraction(d)),
+        get("s_ik"): _q(k1) * eli, get("s_jk"): _q(k1) * elj, get("d"): _q(d),
         get("v_i"): vi, get("v_j"): vj,
         get("theta_i"): E + get("theta_k"), get("theta_j"): E + get("theta_k") - dt,
     }
@@ -217,6 +208,26 @@ def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, bo
     den = reduce_circles(sp.expand(sp.expand_trig(sp.expand(den))).subs(trig), pairs)
     if den.has(E):
         raise ValueError("SSC determinant depends on e; cannot rescale time")
+    return num, num_v, den
+
+
+def ssc_internal_model(ctrl: SSC, d: float, env_i: Envelope, env_j: Envelope, box: OutputBox,
+                       bearings: tuple[tuple[float, float], tuple[float, float]],
+                       relative_heading: tuple[float, float], law_w: sp.Expr | None = None,
+                       orientation: int | None = None) -> tuple[InternalModel, Polynomial, int]:
+    """Internal dynamics of S_ikS_jkC, :math:`e = \\theta_i - \\theta_k` (first leader), time-rescaled.
+
+    The law divides by :math:`d\\sin(\\gamma_{jk} - \\gamma_{ik})`, which does not depend on :math:`e`.
+    The returned system is the internal dynamics multiplied by ``orientation * den`` (``den`` that
+    denominator as a polynomial in the parameters, ``orientation`` its sign on the box): a positive
+    time rescaling, which preserves invariant and attracting sets. Returns ``(model, D, orientation)``
+    with ``D = orientation * den``, whose positivity on the box must be certified separately.
+
+    ``bearings`` are ``(centre, half-width)`` of the actual bearings psi_ik, psi_jk; ``relative_heading``
+    the same for theta_i - theta_j (Theorem 2.2's :math:`\\delta_\\theta`).
+    """
+    num, num_v, den = _ssc_recast(to_fraction(ctrl.k1), to_fraction(d), law_w)
+    wi = sp.Symbol("w_i", real=True)
     params = SSC_PARAMETERS
     (ci_lo, ci_hi), (si_lo, si_hi) = arc_box(*bearings[0])
     (cj_lo, cj_hi), (sj_lo, sj_hi) = arc_box(*bearings[1])

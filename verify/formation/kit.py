@@ -43,7 +43,8 @@ from .geometry import GoalSpec
 from .internal import E, Envelope, InternalModel, OutputBox
 
 __all__ = ["DomainOptions", "Region", "BandScan", "ControllerResult", "GoalBand", "reference_envelope",
-           "VertexScan", "vertex_array", "scan_band", "orientation_level", "BAND_DEN", "certify_band",
+           "VertexScan", "vertex_array", "exact_min_on_vertices", "scan_band", "orientation_level", "BAND_DEN",
+           "certify_band",
            "certify_goal_band", "certify_envelope", "validity_margin", "DOMAIN_BAND", "certify_domain_band",
            "robot_limits", "limited_robot", "required_orientation", "inputs_within", "largest_domain_box",
            "orientation_domain", "prove_domain", "shrink_note", "unchecked_limits_note", "domain_note",
@@ -240,6 +241,31 @@ def _box_vertices(box) -> np.ndarray:
     sides = [(float(lo),) if lo == hi else (float(lo), float(hi)) for lo, hi in box]
     grids = np.meshgrid(*[np.array(s) for s in sides], indexing="ij")
     return np.stack([g.ravel() for g in grids], axis=-1).reshape(-1, len(box))
+
+
+def exact_min_on_vertices(p: Polynomial, parameters: tuple[str, ...], box, fixed: dict[str, Fraction]) -> Fraction:
+    """The smallest exact value of ``p`` over the box's vertices (the other variables at ``fixed``).
+
+    Floats rank the vertices (one vectorised pass); the exact value is then computed only where the
+    float value, within its rounding bound (``1e-10`` of the sum of the terms' magnitudes, far above the
+    error of a few products per term), could still be the smallest. Same result as evaluating every vertex
+    exactly, at a fraction of the cost.
+    """
+    verts = _box_vertices(tuple(box))
+    index = {q: k for k, q in enumerate(parameters)}
+    values = np.zeros(len(verts))
+    scale = np.zeros(len(verts))
+    for mono, coeff in p.items():
+        term = np.full(len(verts), float(coeff))
+        for name, e in zip(p.variables, mono, strict=True):
+            if e:
+                term = term * (float(fixed[name]) ** e if name in fixed else verts[:, index[name]] ** e)
+        values += term
+        scale += np.abs(term)
+    slack = 1e-10 * scale
+    candidates = np.flatnonzero(values - slack <= np.min(values + slack))
+    exact = vertices(box)
+    return min(p.evaluate({**dict(zip(parameters, exact[k], strict=True)), **fixed}) for k in candidates)
 
 
 def scan_band(model: InternalModel, grid: int) -> BandScan:

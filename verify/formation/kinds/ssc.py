@@ -21,7 +21,7 @@ import sympy as sp
 from hybrid.formation import SSC, Formation
 from hybrid.kinematics import ssc_linearization
 from proofs.certificate import Claim
-from proofs.formation_claims import AngleBoundData, vertices
+from proofs.formation_claims import AngleBoundData
 from proofs.verdict import Verdict
 from verify.exact_rounding import near
 from verify.sos.certify import certify_claim
@@ -39,6 +39,7 @@ from ..kit import (
     certify_goal_interval,
     contains_goal,
     domain_note,
+    exact_min_on_vertices,
     inputs_within,
     leader_goals,
     limited_robot,
@@ -134,8 +135,7 @@ def certify_ssc(formation: Formation, ctrl: SSC, envelopes: dict[str, Envelope],
         model, D, _ = ssc_internal_model(ctrl, d, env_i, env_j, OutputBox(near(e_l, BAND_DEN, up=True)), arcs[:2],
                                          arcs[2], law_w)
         # the time rescaling needs D > 0 on the whole box (D is multilinear: its vertices decide)
-        d_min = min(D.evaluate({**dict(zip(model.parameters, v, strict=True)), "s_e": 0, "c_e": 1})
-                    for v in vertices(model.box))
+        d_min = exact_min_on_vertices(D, model.parameters, model.box, {"s_e": Fraction(0), "c_e": Fraction(1)})
         if d_min <= 0:
             return None
         return model, D, d_min, arcs
