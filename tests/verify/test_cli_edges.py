@@ -57,6 +57,23 @@ def test_build_parser_for_one_verb_imports_only_that_verb():
     assert "verify.commands.check_composition" not in out and "verify.commands.simulate" not in out
 
 
+def test_every_verbs_help_starts_without_the_heavy_libraries():
+    """`verify VERB --help` builds only that verb's parser: no sympy, cvxpy, ... (roa: the trusted core's recast
+    uses sympy)."""
+    from verify.cli import VERBS
+
+    for verb in VERBS:
+        code = (f"import sys\nfrom verify.cli import build_parser\nbuild_parser({verb!r})\n"
+                "print('MODULES', sorted({m.split('.')[0] for m in sys.modules}))")
+        proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT)
+        assert proc.returncode == 0, proc.stderr
+        line = [x for x in proc.stdout.splitlines() if x.startswith("MODULES")][0]
+        loaded = set(line.split(" ", 1)[1].strip("[]").replace("'", "").split(", "))
+        slow = {"sympy", "cvxpy", "casadi", "z3", "scipy", "matplotlib", "clarabel", "numba"}  # numpy is quick
+        allowed = {"sympy"} if verb == "roa" else set()
+        assert not (loaded & slow) - allowed, (verb, (loaded & slow) - allowed)
+
+
 # ---- output paths are checked before any work ----------------------------------------------------
 def _bad_outputs(tmp_path):
     missing = str(tmp_path / "no_such_dir" / "out")

@@ -6,16 +6,9 @@ import json
 import math
 import textwrap
 
+# verify.composition (sympy, cvxpy, the formation search) is imported by run() and the formatters, never at
+# module level: `verify check-composition --help` builds this parser and must start in well under a second
 from hybrid.provenance import versions
-from verify.composition import (
-    CompositionOptions,
-    check_composition,
-    compare_to_baseline,
-    report_to_json,
-    write_certificates,
-)
-from verify.formation.domains import DomainOptions
-from verify.run_claim import LOOP
 
 from ._common import (
     OutputError,
@@ -214,6 +207,8 @@ def _format_run(run) -> list[str]:
     if len(run.chains) > 1:
         for r, c in run.chains.items():
             out.append(f"  chain of {r} ({', '.join(c['robots'])}): {c['verdict']}")
+    from verify.run_claim import LOOP  # loaded with the report already (see the imports above)
+
     out.append(f"run: {run.verdict.name} for the {LOOP}" + (f" ({run.reason})" if run.verdict.name != "CERTIFIED"
                                                               else ""))
     import textwrap
@@ -225,6 +220,15 @@ def _format_run(run) -> list[str]:
 
 
 def run(args) -> int:
+    from verify.composition import (
+        CompositionOptions,
+        check_composition,
+        compare_to_baseline,
+        report_to_json,
+        write_certificates,
+    )
+    from verify.formation.domains import DomainOptions
+
     formation = load(args.config)
     check_outputs(args)
     baseline = None

@@ -4,9 +4,6 @@ from __future__ import annotations
 
 import math
 
-from hybrid.automaton import HybridAutomaton
-from verify.formation.kinds import certifier_of
-
 from ._common import add_config_argument, load
 
 
@@ -20,10 +17,16 @@ def add_parser(subparsers):
 
 def describe_controller(c) -> str:
     """One line: the controller's kind, who follows whom, its parameters (the kind's own description)."""
+    # imported here, not at the top: the certifiers load sympy and the SOS layer, and `verify model --help`
+    # must start fast
+    from verify.formation.kinds import certifier_of
+
     return certifier_of(c).describe(c)
 
 
 def format_model(f) -> str:
+    from hybrid.automaton import HybridAutomaton  # here: it loads sympy, and `verify model --help` must start fast
+
     out = [f"formation {f.name}: {f.description}", "robots:"]
     for r in f.robots:
         role = "reference" if r.name == f.reference.robot else "follower"

@@ -15,8 +15,6 @@ import tempfile
 import time
 from pathlib import Path
 
-from hybrid.config import load_config_text
-
 from ._common import OutputError, load
 
 __all__ = ["add_parser", "run", "synthesized_yaml"]
@@ -79,6 +77,8 @@ def run(args) -> int:
     report = check_composition(formation, args.config, CompositionOptions(switched=False, run=False), progress)
     synthesis = synthesize_rules(formation, report.controllers, report.paths)
     text = synthesized_yaml(args.config, synthesis)
+    from hybrid.config import load_config_text  # here: it loads sympy, and `--help` must start fast
+
     new = load_config_text(text, str(out))  # the written rules parse (and name only known controllers)
     guards = check_guards(new)
     fd, tmp = tempfile.mkstemp(dir=out.parent if str(out.parent) else ".", prefix=f".{out.name}.", suffix=".tmp")
