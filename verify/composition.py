@@ -47,6 +47,8 @@ class CompositionOptions:
     #: also certify the sampled, noisy loop (:mod:`verify.formation.sampled`): T* and ``sampled_loop`` per row
     sampled: bool = False
     run: bool = True  # decide the whole-run claim (verify.run_claim) and every transition obligation
+    #: processes certifying the controllers of one wave of the cascade at once (same results for any number)
+    workers: int = 1
 
 
 @dataclass(frozen=True)
@@ -171,7 +173,8 @@ def check_composition(formation: Formation, options: CompositionOptions | None =
     timings["guards"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
-    controllers = _goal_inside_domain(certify_controllers(formation, options.domains, progress=say))
+    found = certify_controllers(formation, options.domains, progress=say, workers=options.workers)
+    controllers = _goal_inside_domain(found)
     timings["controllers"] = time.perf_counter() - t1
     loops = _loops(formation, controllers, options, say, timings)
 

@@ -8,6 +8,7 @@ import textwrap
 
 # verify.composition (sympy, cvxpy, the formation search) is imported by run() and the formatters, never at
 # module level: `verify check-composition --help` builds this parser and must start in well under a second
+from hybrid.errors import InputError
 from hybrid.provenance import versions
 
 from ._common import (
@@ -47,6 +48,9 @@ def add_parser(subparsers):
                         help="certify the unsaturated closed loop (every row then says the limits were not checked)")
     p.add_argument("--seed", type=int, default=None, help="seed of the falsification searches (default: config)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
+    p.add_argument("--workers", type=int, default=1, metavar="N",
+                   help="certify the independent controllers of each wave of the cascade on N forked processes "
+                        "(default 1; the results do not depend on N)")
     return p
 
 
@@ -245,8 +249,10 @@ def run(args) -> int:
     seed = formation.seed if args.seed is None else args.seed
     # a single-mode formation never switches: no switched-stability analysis to report
     switched = not args.no_switched and len(formation.modes) > 1
+    if args.workers < 1:
+        raise InputError(f"--workers {args.workers}: must be at least 1")
     options = CompositionOptions(domains=DomainOptions(check_input_limits=args.check_input_limits),
-                                 switched=switched, seed=seed, sampled=not args.no_sampled)
+                                 switched=switched, seed=seed, sampled=not args.no_sampled, workers=args.workers)
     with Progress(quiet=args.quiet) as progress:
         report = check_composition(formation, options, progress=progress, config=args.config)
     files = write_certificates(report, args.certificates) if args.certificates else {}

@@ -20,6 +20,8 @@ follower and the cost is linear in the number of followers.
 
 from __future__ import annotations
 
+import multiprocessing
+
 from hybrid.formation import Formation, toposort
 from proofs.verdict import Verdict
 
@@ -44,7 +46,7 @@ __all__ = ["DomainOptions", "Region", "BandScan", "ControllerResult", "scan_band
 
 
 def certify_controllers(formation: Formation, options: DomainOptions = DomainOptions(),
-                        progress=None) -> dict[str, ControllerResult]:
+                        progress=None, workers: int = 1) -> dict[str, ControllerResult]:
     """Certify every controller of every follower, leaders first (the cascade).
 
     Each controller is certified by its kind's :class:`verify.formation.kinds.KindCertifier`
@@ -58,6 +60,10 @@ def certify_controllers(formation: Formation, options: DomainOptions = DomainOpt
         Domain and goal sizes, scan grid, back-offs, input limits.
     progress : callable or None
         Called with one line per controller.
+    workers : int
+        Processes certifying at once. The cascade is cut into waves (the robots whose leaders all have
+        envelopes); the controllers of a wave are independent of each other, so with ``workers > 1`` they
+        run in forked worker processes. The results are the same as with one worker, in the same order.
 
     Returns
     -------
@@ -71,28 +77,70 @@ def certify_controllers(formation: Formation, options: DomainOptions = DomainOpt
     """
     for ctrl in formation.controllers:
         certifier_of(ctrl.kind)  # an unregistered kind is an error up front, never a silent skip
+    if workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}")
     edges = [(ld, c.robot) for c in formation.controllers for ld in c.leaders]
-    order = toposort([r.name for r in formation.robots], edges)
+    order = [r for r in toposort([r.name for r in formation.robots], edges) if r != formation.reference.robot]
     envelopes: dict[str, Envelope] = {formation.reference.robot: reference_envelope(formation)}
     leaders = frozenset(ld for c in formation.controllers for ld in c.leaders)
     results: dict[str, ControllerResult] = {}
     ctx = CertifyContext(formation, envelopes, results, options, leaders)
-    for robot in order:
-        if robot == formation.reference.robot:
-            continue
-        robot_envs = []
-        for ctrl in formation.palette(robot):
+    if workers == 1 or multiprocessing.get_start_method(allow_none=True) not in (None, "fork"):
+        waves = [[robot] for robot in order]  # one robot at a time, as the cascade reads
+    else:
+        waves = _waves(formation, order)
+    for wave in waves:
+        todo = [ctrl for robot in wave for ctrl in formation.palette(robot)]
+        if workers > 1 and len(todo) > 1:
             if progress:
-                progress(f"certifying {ctrl.name} ({ctrl.kind}) of {robot}")
-            missing = [ld for ld in ctrl.leaders if ld not in envelopes]
-            if missing:
-                why = f"leader(s) {', '.join(missing)} have no certified goal envelope"
-                res = ControllerResult(ctrl.name, robot, ctrl.kind, Verdict.INCONCLUSIVE, why, None, None, None)
-            else:
-                res = CERTIFIERS[ctrl.kind].certify(ctx, ctrl)
-            results[ctrl.name] = res
-            if res.envelope is not None:
-                robot_envs.append(res.envelope)
-        if robot_envs and len(robot_envs) == len([c for c in formation.palette(robot) if c.leaders]):
-            envelopes[robot] = union_envelope(robot_envs)
+                progress(f"certifying {', '.join(c.name for c in todo)} on {min(workers, len(todo))} processes")
+            for ctrl, res in zip(todo, _certify_forked(ctx, todo, workers), strict=True):
+                results[ctrl.name] = res
+        else:
+            for ctrl in todo:
+                if progress:
+                    progress(f"certifying {ctrl.name} ({ctrl.kind}) of {ctrl.robot}")
+                results[ctrl.name] = _certify_one(ctx, ctrl)
+        for robot in wave:
+            robot_envs = [results[c.name].envelope for c in formation.palette(robot)
+                          if results[c.name].envelope is not None]
+            if robot_envs and len(robot_envs) == len([c for c in formation.palette(robot) if c.leaders]):
+                envelopes[robot] = union_envelope(robot_envs)
     return results
+
+
+def _certify_one(ctx: CertifyContext, ctrl) -> ControllerResult:
+    missing = [ld for ld in ctrl.leaders if ld not in ctx.envelopes]
+    if missing:
+        why = f"leader(s) {', '.join(missing)} have no certified goal envelope"
+        return ControllerResult(ctrl.name, ctrl.robot, ctrl.kind, Verdict.INCONCLUSIVE, why, None, None, None)
+    return CERTIFIERS[ctrl.kind].certify(ctx, ctrl)
+
+
+def _waves(formation: Formation, order: list[str]) -> list[list[str]]:
+    """The cascade as waves: each robot in the first wave after every robot it follows."""
+    level: dict[str, int] = {formation.reference.robot: -1}
+    for robot in order:
+        level[robot] = 1 + max((level.get(ld, -1) for c in formation.palette(robot) for ld in c.leaders), default=-1)
+    waves: dict[int, list[str]] = {}
+    for robot in order:
+        waves.setdefault(level[robot], []).append(robot)
+    return [waves[k] for k in sorted(waves)]
+
+
+#: what a forked worker certifies from (set just before the fork, so nothing is pickled on the way in)
+_FORK_STATE: dict = {}
+
+
+def _certify_forked_task(index: int) -> ControllerResult:
+    return _certify_one(_FORK_STATE["ctx"], _FORK_STATE["todo"][index])
+
+
+def _certify_forked(ctx: CertifyContext, todo: list, workers: int) -> list[ControllerResult]:
+    """``todo`` certified in forked processes; the results in ``todo``'s order."""
+    _FORK_STATE.update(ctx=ctx, todo=todo)
+    try:
+        with multiprocessing.get_context("fork").Pool(min(workers, len(todo))) as pool:
+            return pool.map(_certify_forked_task, range(len(todo)), chunksize=1)
+    finally:
+        _FORK_STATE.clear()
