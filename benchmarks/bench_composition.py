@@ -4,6 +4,8 @@ Every figure is a ratio against a baseline measured in the same process:
 
 * the 3-robot run is the baseline of the 6-robot one: the ratio of the time per follower shows whether
   the cascade keeps the cost linear in the number of followers (ratio ~ 1);
+* the 3-robot run with ``workers=2`` (each wave of the cascade on two forked processes) against the same run
+  on one process (wall time);
 * the vertex scans (``scan_band``: the orientation error's decrease at every vertex of the parameter box
   over the angle grid) are re-timed on the largest scans of the 3-robot run against the reference
   implementation they replaced (the sympy-lambdified expression evaluated on the grid x vertex array).
@@ -31,10 +33,10 @@ from verify.composition import CompositionOptions, check_composition
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def measure(name: str) -> tuple[float, float, int, str]:
+def measure(name: str, workers: int = 1) -> tuple[float, float, int, str]:
     formation = load_config(ROOT / "examples" / f"{name}.yaml")
     start, cpu = time.perf_counter(), time.process_time()
-    report = check_composition(formation, name, CompositionOptions(switched=False))
+    report = check_composition(formation, name, CompositionOptions(switched=False, workers=workers))
     seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
     followers = len(formation.followers)
     n_ok = sum(1 for r in report.rows if r.required and r.verdict == "CERTIFIED")
@@ -99,6 +101,9 @@ def main() -> None:
           f"{base_cpu / base_n:6.1f} s CPU/follower ({base_note}); peak memory {peak:.0f} MiB")
     print(f"3-robot check: {base_cpu:.1f} s CPU (target 10 s on 2 cores)")
     scan_ratio(calls[:200])
+    par_s, _, _, par_note = measure("three_robots", workers=2)
+    print(f"three_robots with --workers 2: {par_s:7.1f} s wall ({par_note}); {base_s / par_s:.2f}x the one-process "
+          "wall time (the workers' CPU is not this process's)")
     if args.three_only:
         return
     six_s, six_cpu, six_n, six_note = measure("six_robots")
