@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import subprocess
 import sys
@@ -11,6 +13,7 @@ import pytest
 
 from proofs.certificate import certificate_from_json, certificate_to_json, read_certificate
 from proofs.checker import check_certificate
+from verify.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 THREE = ROOT / "examples" / "three_robots.yaml"
@@ -81,9 +84,11 @@ def test_every_written_certificate_checks_and_tampering_breaks_it(run):
         tampered = out / f"tampered_{f.name}"
         tampered.write_text(json.dumps(raw))
         assert not check_certificate(certificate_from_json(raw)).valid, f.name
-        proc = subprocess.run([sys.executable, "-m", "verify", "check-certificate", str(tampered)],
-                              capture_output=True, text=True, cwd=ROOT)
-        assert proc.returncode == 1, (f.name, proc.stdout)
+        # the verb in-process (the interpreter starts once, not ~50 times; the subprocess above covers the exit)
+        said = io.StringIO()
+        with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
+            rc = main(["check-certificate", str(tampered)])
+        assert rc == 1, (f.name, said.getvalue())
 
 
 # ---------------------------------------------------------------------------------------------- composition.json
