@@ -16,7 +16,11 @@ A certificate whose gains, ``d``, ``l^d``, ``psi^d`` or box were edited is rejec
 longer match. SBC is covered (also a follower whose leader runs an SBC in its goal: ``leader`` is then the
 leader's own spec, whose law gives the leader's inputs), and SSC (:class:`SscSpec`: gains, ``d``, ``side``, leader
 inputs, declared bearing arcs; the claim's dynamics are a positive time rescaling of the closed loop, whose
-positivity on the box -- the side -- the checker proves at the box's vertices). SDoC claims carry no spec yet.
+positivity on the box -- the side -- the checker proves at the box's vertices), and SDoC (:class:`SdocSpec` in
+:mod:`proofs.controller_sdoc`: gains, ``d``, obstacle, ``delta0``, leader speeds, geometry box and branch). What
+the three share (the derived system, normal forms, arc and vertex tests, JSON pieces) is
+:mod:`proofs.controller_base`; this module holds SBC, SSC and the registry of kinds (:func:`controller_from_json`,
+:func:`check_controller`).
 
 The SBC law (paper eqs. (2)-(3), as derived by input-output linearisation of :math:`(l, \\psi)`), with
 :math:`\\gamma = \\psi + \\theta_i - \\theta_j = \\psi + e`, :math:`s = k_1(l^d - l)`, :math:`b = k_2(\\psi^d - \\psi)`:
@@ -32,27 +36,40 @@ and :math:`\\dot e = \\omega_i - \\omega_j`. Parameters (the ring variables afte
 
 from __future__ import annotations
 
-import itertools
 from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
 
-import mpmath
-
+from proofs.controller_base import (
+    STATES,
+    DerivedSystem,
+    Positivity,
+    arc_contained,
+    arc_field,
+    cos_arc_contained,
+    input_limits_field,
+    input_limits_json,
+    interval_field,
+    name_field,
+    normal_form,
+    object_field,
+    positive_on_box,
+    reduce_circle,
+)
+from proofs.controller_sdoc import ObstacleSpec, SdocSpec, derive_sdoc, sdoc_from_json
 from proofs.exceptions import CertificateFormatError
 from proofs.polynomial import Polynomial, format_rational, parse_rational
 
-__all__ = ["SbcSpec", "LeaderSpec", "SscSpec", "controller_from_json", "controller_to_json", "derive_sbc",
-           "derive_ssc", "check_controller", "normal_form", "reduce_circle", "DerivedSystem", "SBC_PARAMETERS",
-           "SBC_JOINT_PARAMETERS", "SSC_PARAMETERS", "SIDES", "QUANTITIES", "describe"]
+__all__ = ["SbcSpec", "LeaderSpec", "SscSpec", "SdocSpec", "ObstacleSpec", "ControllerSpec", "controller_from_json",
+           "controller_to_json", "derive_sbc", "derive_ssc", "derive_sdoc", "check_controller", "normal_form",
+           "reduce_circle", "DerivedSystem", "SBC_PARAMETERS", "SBC_JOINT_PARAMETERS", "SSC_PARAMETERS", "SIDES",
+           "QUANTITIES", "describe"]
 
-STATES = ("s_e", "c_e")
 SBC_PARAMETERS = ("v_l", "w_l", "e_l", "b", "c_psi", "s_psi")
 SBC_JOINT_PARAMETERS = ("v_g", "w_g", "e_lL", "b_L", "c_psiL", "s_psiL", "s_eL", "c_eL", "e_l", "b", "c_psi", "s_psi")
 #: what ``angle_bound.quantity`` may name: the follower's input, or minus it
 QUANTITIES = ("v", "-v", "w", "-w")
-_ARC_BITS = 100
 
 
 @dataclass(frozen=True)
@@ -181,8 +198,7 @@ class SscSpec:
                 "leader_inputs": {"v_i": pair(self.leader_v[0]), "v_j": pair(self.leader_v[1]),
                                   "w_i": pair(self.leader_w)},
                 "arcs": {k: pair(a) for k, a in zip(("psi_ik", "psi_jk", "dtheta"), self.arcs, strict=True)},
-                "input_limits": {"v_max": None if self.v_max is None else f(self.v_max),
-                                 "w_max": None if self.w_max is None else f(self.w_max)}}
+                "input_limits": input_limits_json(self.v_max, self.w_max)}
 
     def identity(self) -> tuple:
         return (self.kind, self.name, self.robot, self.leaders, self.k1, self.d, self.l_d, self.side,
@@ -210,64 +226,42 @@ _KEYS = {"kind", "name", "robot", "leader", "k1", "k2", "d", "l_d", "psi_d", "ou
          "input_limits", "leader_law"}
 
 
-def _interval(raw: Any, where: str) -> tuple[Fraction, Fraction]:
-    if not isinstance(raw, list) or len(raw) != 2:
-        raise CertificateFormatError(f"{where}: expected [lo, hi]")
-    lo, hi = (parse_rational(x, where) for x in raw)
-    if lo > hi:
-        raise CertificateFormatError(f"{where}: empty interval")
-    return lo, hi
-
-
-def _obj(raw: Any, keys: set[str], where: str) -> Mapping[str, Any]:
-    if not isinstance(raw, Mapping):
-        raise CertificateFormatError(f"{where}: expected an object")
-    unknown = sorted(set(raw) - keys)
-    if unknown:
-        raise CertificateFormatError(f"{where}: unknown key {unknown[0]!r}")
-    return raw
-
-
-def controller_from_json(raw: Any, where: str = "claim.controller") -> SbcSpec | SscSpec:
-    """The controller spec of a claim, by its ``kind`` (``SBC`` or ``SSC``)."""
+def controller_from_json(raw: Any, where: str = "claim.controller") -> ControllerSpec:
+    """The controller spec of a claim, by its ``kind`` (``SBC``, ``SSC`` or ``SDoC``)."""
     kind = raw.get("kind") if isinstance(raw, Mapping) else None
     parse = _PARSERS.get(kind) if isinstance(kind, str) else None
     if parse is None:
-        raise CertificateFormatError(f"{where}.kind: only {' and '.join(sorted(_PARSERS))} controllers are derived "
+        raise CertificateFormatError(f"{where}.kind: only {', '.join(sorted(_PARSERS))} controllers are derived "
                                      "by the checker")
     return parse(raw, where)
 
 
 def _sbc_from_json(raw: Any, where: str) -> SbcSpec:
-    data = _obj(raw, _KEYS, where)
-    names = []
-    for key in ("name", "robot", "leader"):
-        if not isinstance(data.get(key), str) or not data[key]:
-            raise CertificateFormatError(f"{where}.{key}: expected a non-empty string")
-        names.append(data[key])
+    data = object_field(raw, _KEYS, where)
+    names = [name_field(data, key, where) for key in ("name", "robot", "leader")]
     num = {k: parse_rational(data.get(k), f"{where}.{k}") for k in ("k1", "k2", "d", "l_d", "psi_d")}
     if num["d"] == 0:
         raise CertificateFormatError(f"{where}.d: the law divides by d")
-    out = _obj(data.get("outputs"), {"e_l", "e_psi"}, f"{where}.outputs")
+    out = object_field(data.get("outputs"), {"e_l", "e_psi"}, f"{where}.outputs")
     e_l, e_psi = (parse_rational(out.get(k), f"{where}.outputs.{k}") for k in ("e_l", "e_psi"))
     if e_l < 0 or e_psi < 0:
         raise CertificateFormatError(f"{where}.outputs: half-widths must be non-negative")
-    v_max, w_max = _input_limits(data, where)
+    v_max, w_max = input_limits_field(data, where)
     leader_law = None
     leader_v = leader_w = None
     if data.get("leader_law") is not None:
         if data.get("leader_inputs") is not None:
             raise CertificateFormatError(f"{where}: leader_inputs and leader_law exclude each other")
-        lw = _obj(data["leader_law"], {"controller", "e_bound"}, f"{where}.leader_law")
+        lw = object_field(data["leader_law"], {"controller", "e_bound"}, f"{where}.leader_law")
         inner = _sbc_from_json(lw.get("controller"), f"{where}.leader_law.controller")
         if inner.leader_law is not None:
             raise CertificateFormatError(f"{where}.leader_law: one level of leader law at most")
         bound = parse_rational(lw.get("e_bound"), f"{where}.leader_law.e_bound")
         leader_law = LeaderSpec(inner, bound)
     else:
-        inputs = _obj(data.get("leader_inputs"), {"v", "w"}, f"{where}.leader_inputs")
-        leader_v = _interval(inputs.get("v"), f"{where}.leader_inputs.v")
-        leader_w = _interval(inputs.get("w"), f"{where}.leader_inputs.w")
+        inputs = object_field(data.get("leader_inputs"), {"v", "w"}, f"{where}.leader_inputs")
+        leader_v = interval_field(inputs.get("v"), f"{where}.leader_inputs.v")
+        leader_w = interval_field(inputs.get("w"), f"{where}.leader_inputs.w")
     return SbcSpec(*names, num["k1"], num["k2"], num["d"], num["l_d"], num["psi_d"], e_l, e_psi, leader_v,
                    leader_w, v_max, w_max, leader_law)
 
@@ -277,10 +271,9 @@ _SSC_KEYS = {"kind", "name", "robot", "leaders", "k1", "d", "l_d", "side", "outp
 
 
 def _ssc_from_json(raw: Any, where: str) -> SscSpec:
-    data = _obj(raw, _SSC_KEYS, where)
+    data = object_field(raw, _SSC_KEYS, where)
     for key in ("name", "robot"):
-        if not isinstance(data.get(key), str) or not data[key]:
-            raise CertificateFormatError(f"{where}.{key}: expected a non-empty string")
+        name_field(data, key, where)
     leaders = data.get("leaders")
     if not isinstance(leaders, list) or len(leaders) != 2 or not all(isinstance(x, str) and x for x in leaders):
         raise CertificateFormatError(f"{where}.leaders: expected two robot names")
@@ -294,40 +287,27 @@ def _ssc_from_json(raw: Any, where: str) -> SscSpec:
     side = data.get("side")
     if not isinstance(side, str) or side not in SIDES:
         raise CertificateFormatError(f"{where}.side: expected 'left' or 'right'")
-    e_l = parse_rational(_obj(data.get("outputs"), {"e_l"}, f"{where}.outputs").get("e_l"), f"{where}.outputs.e_l")
+    outputs = object_field(data.get("outputs"), {"e_l"}, f"{where}.outputs")
+    e_l = parse_rational(outputs.get("e_l"), f"{where}.outputs.e_l")
     if e_l < 0:
         raise CertificateFormatError(f"{where}.outputs.e_l: must be non-negative")
-    inputs = _obj(data.get("leader_inputs"), {"v_i", "v_j", "w_i"}, f"{where}.leader_inputs")
-    v_i, v_j, w_i = (_interval(inputs.get(k), f"{where}.leader_inputs.{k}") for k in ("v_i", "v_j", "w_i"))
-    arcs_raw = _obj(data.get("arcs"), {"psi_ik", "psi_jk", "dtheta"}, f"{where}.arcs")
+    inputs = object_field(data.get("leader_inputs"), {"v_i", "v_j", "w_i"}, f"{where}.leader_inputs")
+    v_i, v_j, w_i = (interval_field(inputs.get(k), f"{where}.leader_inputs.{k}") for k in ("v_i", "v_j", "w_i"))
+    arcs_raw = object_field(data.get("arcs"), {"psi_ik", "psi_jk", "dtheta"}, f"{where}.arcs")
     arcs = []
     for key in ("psi_ik", "psi_jk", "dtheta"):
-        centre, half = _pair(arcs_raw.get(key), f"{where}.arcs.{key}")
-        if half < 0:
-            raise CertificateFormatError(f"{where}.arcs.{key}: negative half-width")
-        arcs.append((centre, half))
-    v_max, w_max = _input_limits(data, where)
+        arcs.append(arc_field(arcs_raw.get(key), f"{where}.arcs.{key}"))
+    v_max, w_max = input_limits_field(data, where)
     return SscSpec(data["name"], data["robot"], (leaders[0], leaders[1]), k1, d, l_d, side, e_l, (v_i, v_j), w_i,
                    tuple(arcs), v_max, w_max)
 
 
-def _input_limits(data: Mapping[str, Any], where: str) -> tuple[Fraction | None, Fraction | None]:
-    """``(v_max, w_max)`` of a spec's optional ``input_limits`` object (None: no limit recorded)."""
-    limits = _obj(data.get("input_limits") or {}, {"v_max", "w_max"}, f"{where}.input_limits")
-    return tuple(None if limits.get(k) is None else parse_rational(limits[k], f"{where}.input_limits.{k}")
-                 for k in ("v_max", "w_max"))
+_PARSERS = {"SBC": _sbc_from_json, "SSC": _ssc_from_json, "SDoC": sdoc_from_json}
+#: a controller the checker derives a closed loop from
+ControllerSpec = SbcSpec | SscSpec | SdocSpec
 
 
-def _pair(raw: Any, where: str) -> tuple[Fraction, Fraction]:
-    if not isinstance(raw, list) or len(raw) != 2:
-        raise CertificateFormatError(f"{where}: expected [centre, half-width]")
-    return parse_rational(raw[0], where), parse_rational(raw[1], where)
-
-
-_PARSERS = {"SBC": _sbc_from_json, "SSC": _ssc_from_json}
-
-
-def controller_to_json(spec: SbcSpec | SscSpec) -> dict[str, Any]:
+def controller_to_json(spec: ControllerSpec) -> dict[str, Any]:
     return spec.to_json()
 
 
@@ -336,8 +316,7 @@ def _sbc_to_json(spec: SbcSpec) -> dict[str, Any]:
     out: dict[str, Any] = {"kind": "SBC", "name": spec.name, "robot": spec.robot, "leader": spec.leader,
                            "k1": f(spec.k1), "k2": f(spec.k2), "d": f(spec.d), "l_d": f(spec.l_d),
                            "psi_d": f(spec.psi_d), "outputs": {"e_l": f(spec.e_l), "e_psi": f(spec.e_psi)},
-                           "input_limits": {"v_max": None if spec.v_max is None else f(spec.v_max),
-                                            "w_max": None if spec.w_max is None else f(spec.w_max)}}
+                           "input_limits": input_limits_json(spec.v_max, spec.w_max)}
     if spec.leader_law is not None:
         out["leader_law"] = {"controller": _sbc_to_json(spec.leader_law.spec),
                              "e_bound": f(spec.leader_law.e_bound)}
@@ -346,7 +325,7 @@ def _sbc_to_json(spec: SbcSpec) -> dict[str, Any]:
     return out
 
 
-def describe(spec: SbcSpec | SscSpec) -> str:
+def describe(spec: ControllerSpec) -> str:
     """One line naming the controller, for the claim's meaning."""
     return spec.describe()
 
@@ -370,50 +349,6 @@ def _sbc_law(variables, k1, l_d, d, vi, wi, e_l, b, c_psi, s_psi, s_e, c_e):
     w = ((b * l + l * wi) * cos_g + s * sin_g - vi * s_psi * cos_g + vi * sin_g * c_psi).scale(1 / d)
     v = -(b * l + l * wi) * sin_g + s * cos_g + vi * s_psi * sin_g + vi * c_psi * cos_g
     return v, w
-
-
-def reduce_circle(p: Polynomial, s_name: str, c_name: str) -> Polynomial:
-    """The normal form of ``p`` modulo ``s^2 + c^2 - 1`` (every ``s^2`` replaced by ``1 - c^2``)."""
-    v = p.variables
-    i_s = v.index(s_name)
-    one_minus = Polynomial.constant(v, 1) - Polynomial.variable(v, c_name) ** 2
-    out: dict = {}
-    powers: dict[int, Polynomial] = {}
-    for mono, coeff in p.items():
-        k = mono[i_s]
-        if k < 2:
-            out[mono] = out.get(mono, Fraction(0)) + coeff
-            continue
-        base = list(mono)
-        base[i_s] = k % 2
-        if k // 2 not in powers:
-            powers[k // 2] = one_minus ** (k // 2)
-        for m2, c2 in powers[k // 2].items():
-            key = tuple(a + b_ for a, b_ in zip(base, m2, strict=True))
-            out[key] = out.get(key, Fraction(0)) + coeff * c2
-    return Polynomial(v, out)
-
-
-def normal_form(p: Polynomial, spec: SbcSpec | SscSpec) -> Polynomial:
-    """``p`` reduced modulo :math:`s^2 + c^2 = 1` of every circle pair of the spec's parameters."""
-    for s_name, c_name in spec.circle_pairs:
-        p = reduce_circle(p, s_name, c_name)
-    return p
-
-
-@dataclass(frozen=True)
-class DerivedSystem:
-    """What the checker derives from a spec: parameters, exact boxes, arcs to contain, dynamics, inputs."""
-
-    parameters: tuple[str, ...]
-    exact_box: tuple[tuple[str, tuple[Fraction, Fraction]], ...]
-    arcs: tuple[tuple[str, str, Fraction, Fraction], ...]  # (cos name, sin name, centre, half-width)
-    dynamics: tuple[Polynomial, Polynomial]
-    inputs: dict[str, Polynomial]  # v, w of the follower (empty: no input claim may name a quantity)
-    #: the claim's dynamics may be these times a positive rational constant (a constant time rescaling)
-    up_to_positive_factor: bool = False
-    #: must be > 0 on the parameter box (the time rescaling), with the parameters it depends on
-    positive: Polynomial | None = None
 
 
 def derive_sbc(spec: SbcSpec) -> DerivedSystem:
@@ -472,33 +407,21 @@ def derive_ssc(spec: SscSpec) -> DerivedSystem:
     exact = [("v_i", spec.leader_v[0]), ("v_j", spec.leader_v[1]), ("w_i", spec.leader_w),
              ("e_li", (-spec.e_l, spec.e_l)), ("e_lj", (-spec.e_l, spec.e_l))]
     arcs = [("c_pi", "s_pi", *spec.arcs[0]), ("c_pj", "s_pj", *spec.arcs[1]), ("c_dt", "s_dt", *spec.arcs[2])]
+    rescaling = Positivity(normal_form(scale, spec), "the time rescaling d sin(gamma_ik - gamma_jk) x side",
+                           "the box reaches the singular set or the other side")
     return DerivedSystem(SSC_PARAMETERS, tuple(exact), tuple(arcs), (c_e * g, -(s_e * g)), {},
-                         up_to_positive_factor=True, positive=normal_form(scale, spec))
+                         up_to_positive_factor=True, positive=(rescaling,))
 
 
-def _arc_contained(centre: Fraction, half: Fraction, c_box, s_box) -> bool:
-    """``(cos t, sin t)`` inside the boxes for every ``t`` in ``[centre - half, centre + half]`` (rigorous)."""
-    iv = mpmath.iv
-    with mpmath.workprec(_ARC_BITS):
-        old = iv.prec
-        iv.prec = _ARC_BITS
-        try:
-            q = lambda x: iv.mpf(x.numerator) / x.denominator
-            t = iv.mpf([q(centre - half).a, q(centre + half).b])
-            c, s = iv.cos(t), iv.sin(t)
-            return bool(c.a >= q(c_box[0]).b and c.b <= q(c_box[1]).a and s.a >= q(s_box[0]).b
-                        and s.b <= q(s_box[1]).a)
-        finally:
-            iv.prec = old
-
-
-def check_controller(spec: SbcSpec | SscSpec, system) -> tuple[list[str], DerivedSystem | None]:
+def check_controller(spec: ControllerSpec, system) -> tuple[list[str], DerivedSystem | None]:
     """Failures (empty: the claim's system is the closed loop of ``spec``) and the derived system."""
     derived = spec.derive()
+    if derived.failures:
+        return [f"controller {spec.name}: {why}" for why in derived.failures], None
     if system.states != STATES or system.parameters != derived.parameters:
         return [f"controller {spec.name}: expected states {STATES} and parameters {derived.parameters}"], None
     if len(system.angles) != 1 or (system.angles[0].sin_name, system.angles[0].cos_name) != STATES:
-        return [f"controller {spec.name}: the state must be the recast angle e = theta_leader - theta_follower"], None
+        return [f"controller {spec.name}: the state must be the recast orientation error (s_e, c_e)"], None
     box = dict(zip(system.parameters, system.parameter_box, strict=True))
     failures = []
     for name, want in derived.exact_box:
@@ -506,8 +429,11 @@ def check_controller(spec: SbcSpec | SscSpec, system) -> tuple[list[str], Derive
             failures.append(f"controller {spec.name}: box of {name} is {[str(x) for x in box[name]]}, the "
                             f"controller's assumptions give {[str(x) for x in want]}")
     for c_name, s_name, centre, half in derived.arcs:
-        if not _arc_contained(centre, half, box[c_name], box[s_name]):
-            failures.append(f"controller {spec.name}: the box of ({c_name}, {s_name}) does not contain the arc "
+        inside = cos_arc_contained(centre, half, box[c_name]) if s_name is None else \
+            arc_contained(centre, half, box[c_name], box[s_name])
+        if not inside:
+            which = c_name if s_name is None else f"({c_name}, {s_name})"
+            failures.append(f"controller {spec.name}: the box of {which} does not contain the arc "
                             f"{float(centre):.9g} +- {float(half):.6g} rad")
     theirs = tuple(normal_form(reduce_circle(p, *STATES), spec) for p in system.dynamics)
     mine = tuple(normal_form(reduce_circle(p, *STATES), spec) for p in derived.dynamics)
@@ -516,8 +442,8 @@ def check_controller(spec: SbcSpec | SscSpec, system) -> tuple[list[str], Derive
         if factor is None or t != m.scale(factor):
             failures.append(f"controller {spec.name}: the claim's dynamics of {STATES[k]} are not the closed loop "
                             "the checker derives from the controller (gains, d, side or the law differ)")
-    if derived.positive is not None and not failures:
-        failures.extend(_positive_on_box(spec, derived.positive, box))
+    for condition in derived.positive if not failures else ():
+        failures.extend(positive_on_box(spec.name, condition, box))
     return failures, derived
 
 
@@ -529,20 +455,3 @@ def _positive_factor(theirs, mine) -> Fraction | None:
                 f = t.coefficient(mono) / coeff
                 return f if f > 0 else None
     return None
-
-
-def _positive_on_box(spec, p: Polynomial, box) -> list[str]:
-    """``p > 0`` at every vertex of the box of the parameters it depends on (``p`` multilinear: that decides)."""
-    used = [q for q in p.variables if p.depends_on(q)]
-    if any(q in STATES for q in used) or any(p.degree_in(q) > 1 for q in used):
-        return [f"controller {spec.name}: the time rescaling is not multilinear in the parameters"]
-    if len(used) > 16:
-        return [f"controller {spec.name}: the time rescaling depends on more than 16 parameters"]
-    zero = {q: Fraction(0) for q in p.variables}
-    for corner in itertools.product(*[box[q] for q in used]):
-        value = p.evaluate({**zero, **dict(zip(used, corner, strict=True))})
-        if value <= 0:
-            where = ", ".join(f"{q}={format_rational(x)}" for q, x in zip(used, corner, strict=True))
-            return [f"controller {spec.name}: the time rescaling d sin(gamma_ik - gamma_jk) x side is not positive "
-                    f"at ({where}): the box reaches the singular set or the other side"]
-    return []

@@ -53,8 +53,7 @@ from proofs.claims import (
 )
 from proofs.controllers import (
     QUANTITIES,
-    SbcSpec,
-    SscSpec,
+    ControllerSpec,
     check_controller,
     controller_from_json,
     controller_to_json,
@@ -427,20 +426,20 @@ class AngleBandData:
     level: Fraction
     outer_level: Fraction
     #: the controller whose closed loop the system must be (``proofs.controllers``); None: not bound
-    controller: SbcSpec | SscSpec | None = None
+    controller: ControllerSpec | None = None
 
 
-def _parse_controller(data) -> SbcSpec | SscSpec | None:
+def _parse_controller(data) -> ControllerSpec | None:
     return None if data.get("controller") is None else controller_from_json(data["controller"])
 
 
-def _encode_controller(out: dict, spec: SbcSpec | SscSpec | None) -> dict:
+def _encode_controller(out: dict, spec: ControllerSpec | None) -> dict:
     if spec is not None:
         out["controller"] = controller_to_json(spec)
     return out
 
 
-def _controller_failures(system, spec: SbcSpec | SscSpec | None):
+def _controller_failures(system, spec: ControllerSpec | None):
     if spec is None:
         return [], None
     return check_controller(spec, system)
@@ -502,7 +501,7 @@ class AngleBoundData:
     p: Polynomial
     upper: Fraction
     level: Fraction
-    controller: SbcSpec | SscSpec | None = None
+    controller: ControllerSpec | None = None
     #: with a controller: ``p`` is this input of the follower (``v``, ``-v``, ``w``, ``-w``); None: any p
     quantity: str | None = None
 

@@ -102,7 +102,7 @@ def test_an_ssc_claim_cannot_name_a_follower_input():
     (lambda c: c.update(leaders=["R1"]), "leaders"),
     (lambda c: c.update(d="0"), "divides by d"),
     (lambda c: c["arcs"].update(dtheta=["0", "-1/10"]), "negative half-width"),
-    (lambda c: c.update(kind="SDoC"), "only SBC and SSC"),
+    (lambda c: c.update(kind="SDC"), "only SBC, SDoC, SSC"),
 ])
 def test_malformed_ssc_specs_are_format_errors(edit, words):
     raw = copy.deepcopy(_bound()["claim"]["controller"])

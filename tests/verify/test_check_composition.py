@@ -210,3 +210,34 @@ def test_ssc_certificates_are_bound_to_their_controller_and_side(run):
         bad["claim"]["controller"][key] = value
         result = check_certificate(certificate_from_json(bad))
         assert not result.valid and "not the closed loop" in result.reason, (key, result.reason)
+
+
+def test_sdoc_certificates_are_bound_to_their_controller_and_obstacle(run, tmp_path):
+    """AVOID3's certificates name the SDoC (gains, obstacle, delta0, branch); the checker re-derives the loop and
+    the curvature box, so an edited spec is rejected, also inside a composition whose hashes were updated."""
+    import hashlib
+
+    _, out = run
+    path = out / "certs" / "AVOID3.goal_beta0.json"
+    data = json.loads(path.read_text())
+    spec = data["claim"]["controller"]
+    assert spec["kind"] == "SDoC" and spec["obstacle"]["name"] == "rock" and spec["delta0"] == "1/4"
+    assert check_certificate(certificate_from_json(data)).valid
+    for edit, words in ((lambda c: c.update(k0="2"), "not the closed loop"),
+                        (lambda c: c.update(delta0="3/10"), "box of kap"),
+                        (lambda c: c["obstacle"].update(radius="1/2"), "box of kap"),
+                        (lambda c: c["geometry"].update(flip=-c["geometry"]["flip"]), "not the closed loop")):
+        bad = json.loads(path.read_text())
+        edit(bad["claim"]["controller"])
+        result = check_certificate(certificate_from_json(bad))
+        assert not result.valid and words in result.reason, result.reason
+    d = _copy(out, tmp_path)
+    bad = json.loads((d / path.name).read_text())
+    bad["claim"]["controller"]["k1"] = "2"
+    (d / path.name).write_text(json.dumps(bad))
+    comp = json.loads((d / "composition.json").read_text())
+    step = next(s for s in comp["steps"] if s["file"] == path.name)
+    step["sha256"] = hashlib.sha256((d / path.name).read_bytes()).hexdigest()
+    (d / "composition.json").write_text(json.dumps(comp))
+    code, text = _check(d / "composition.json")
+    assert code == 1 and "controller/AVOID3/goal_beta0" in text and "not the closed loop" in text, text

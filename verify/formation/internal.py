@@ -31,7 +31,7 @@ import sympy as sp
 from hybrid.formation import SBC, SSC
 from hybrid.recast import STATES, E, polynomial_system, recast_polynomial, reduce_circles
 from proofs.certificate import SystemSpec
-from proofs.controllers import LeaderSpec, SbcSpec, SscSpec
+from proofs.controllers import ControllerSpec, LeaderSpec, SbcSpec, SscSpec
 from proofs.polynomial import Polynomial
 
 from .exact import arc_box, to_fraction
@@ -78,7 +78,7 @@ class InternalModel:
     #: determinant): the inputs themselves are rational, their scaled numerators polynomial
     input_scale: sp.Expr | None = None
     #: the controller the checker derives this system from (``proofs.controllers``); None for mutated laws
-    spec: SbcSpec | SscSpec | None = None
+    spec: ControllerSpec | None = None
 
     def polynomial(self, expr: sp.Expr) -> Polynomial:
         """An expression in ``e`` (through sin/cos) and the parameters, recast exactly into (s_e, c_e)."""

@@ -48,8 +48,9 @@ from fractions import Fraction
 
 import sympy as sp
 
-from hybrid.formation import CircleObstacle, Formation, SDoC
+from hybrid.formation import CircleObstacle, Formation, Obstacle, SDoC
 from proofs.certificate import Claim
+from proofs.controllers import ObstacleSpec, SdocSpec
 from proofs.formation_claims import AngleBandData, vertices
 from proofs.verdict import Verdict
 from verify.exact_rounding import near
@@ -165,11 +166,14 @@ def _psi_centre(formation: Formation, ctrl: SDoC) -> float | None:
 
 
 def sdoc_internal_model(ctrl: SDoC, d: float, env: Envelope, e_l: Fraction, e_d: Fraction, psi: tuple[float, float],
-                        beta: tuple[float, float], kappa: tuple[Fraction, Fraction]) -> InternalModel | None:
+                        beta: tuple[float, float], kappa: tuple[Fraction, Fraction],
+                        obstacle: Obstacle | None = None) -> InternalModel | None:
     """Internal dynamics of SDoC on one branch (time-rescaled, heading error against the sliding direction).
 
     Returns None when the box touches the singular set (``cos beta`` not of one sign) or the sliding speed
-    ``A / cos beta`` changes sign on the box (the heading has no single direction to settle along).
+    ``A / cos beta`` changes sign on the box (the heading has no single direction to settle along). With the
+    ``obstacle`` (whose curvature ``kappa`` is), the model names its controller (:class:`proofs.controllers.SdocSpec`)
+    and the checker re-derives the closed loop from it.
     """
     (cp_lo, cp_hi), _ = arc_box(*psi)
     (cb_lo, cb_hi), (sb_lo, sb_hi) = arc_box(*beta)
@@ -185,8 +189,22 @@ def sdoc_internal_model(ctrl: SDoC, d: float, env: Envelope, e_l: Fraction, e_d:
     flip = 1 if signs.pop() else -1
     e_dot, v_num, w_num = _rescaled(k0, k1, to_fraction(d), sign_cos, flip)
     scale = sp.Integer(sign_cos) * sp.Symbol("c_b", real=True)
+    spec = None
+    if obstacle is not None:
+        spec = SdocSpec(ctrl.name, ctrl.robot, ctrl.leader, _obstacle_spec(obstacle), k0, k1, to_fraction(d),
+                        to_fraction(ctrl.l_d), to_fraction(ctrl.delta0), e_l, e_d, (env.v_lo, env.v_hi),
+                        (Fraction(psi[0]), Fraction(psi[1])), (Fraction(beta[0]), Fraction(beta[1])), sign_cos, flip)
     return InternalModel(ctrl.name, polynomial_system(e_dot, SDOC_PARAMETERS, box), e_dot, SDOC_PARAMETERS, box,
-                         (v_num, w_num), scale)
+                         (v_num, w_num), scale, spec)
+
+
+def _obstacle_spec(obstacle: Obstacle) -> ObstacleSpec:
+    """The obstacle as the checker reads it (the config's decimals, exactly)."""
+    if isinstance(obstacle, CircleObstacle):
+        return ObstacleSpec(obstacle.name, "circle", tuple(to_fraction(x) for x in obstacle.center),
+                            to_fraction(obstacle.radius))
+    return ObstacleSpec(obstacle.name, "polygon", vertices=tuple((to_fraction(x), to_fraction(y))
+                                                                 for x, y in obstacle.vertices))
 
 
 def _kappa_box(obstacle, delta0: float, e_d: Fraction) -> tuple[tuple[Fraction, Fraction], str]:
@@ -242,7 +260,7 @@ def certify_sdoc(formation: Formation, ctrl: SDoC, envelopes: dict[str, Envelope
         def make(box: OutputBox, beta=beta):
             e_l, e_d = box.e_l, box.e_psi  # e_psi carries the distance-to-obstacle half-width here
             kappa, _ = _kappa_box(obstacle, ctrl.delta0, e_d)
-            return sdoc_internal_model(ctrl, d, env, e_l, e_d, psi, beta, kappa)
+            return sdoc_internal_model(ctrl, d, env, e_l, e_d, psi, beta, kappa, obstacle)
 
         m_goal = make(OutputBox(goal_l, goal_d))
         if m_goal is None:
