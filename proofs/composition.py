@@ -13,7 +13,12 @@ wrote) by file name and SHA-256 of the file's bytes, with the sets the step star
    (its controller-bound claim gives ``l^d``, ``psi^d`` and the output half-widths, its ``level`` the angle),
    and the claim's constraints must be the target's certified domain (half-widths and orientation level);
    a controller's goal outputs lie in its domain, its goal claim starts from the domain's angle, its limit
-   claims are stated on its domain and name the robot's limits, its envelope claims on its goal.
+   claims are stated on its domain and name the robot's limits, its envelope claims on its goal. A controller
+   certified on branches (SDoC: one geometry box with :math:`\\beta` near 0, one near :math:`\\pi`) has one set
+   per branch, ``domain(C/beta0)``, ``goal(C/beta0)``; each goal is glued to the domain of its branch, and a
+   branch set is not the source or target of a prepares claim. An SDoC goal's distance box ``delta_C`` must
+   contain its controller's ``delta0 +- E_delta`` and a prepares claim into an SDoC domain keeps the distance
+   (constraint ``distance``) inside ``E_delta``.
 
 What the glue does *not* re-derive: the geometry inside a ``prepares`` constraint (the expression of a
 separation in the goal variables) is the writer's, checked only by the interval proof of that claim; and the
@@ -191,8 +196,8 @@ def _prepares_failures(step: Step, cert: Certificate, goals: Mapping[str, _Set],
     groups: dict[str, dict[str, tuple[Fraction, Fraction]]] = {}
     for name, interval in box.items():
         prefix, _, ctrl = name.partition("_")
-        if prefix not in ("e", "l", "psi", "l1", "l2") or not ctrl:
-            return [f"variable {name} is not a goal variable e_/l_/psi_/l1_/l2_<controller>"]
+        if prefix not in ("e", "l", "psi", "l1", "l2", "delta") or not ctrl:
+            return [f"variable {name} is not a goal variable e_/l_/psi_/l1_/l2_/delta_<controller>"]
         groups.setdefault(ctrl, {})[prefix] = interval
     if source not in groups:
         return [f"the claim does not place the source {source}"]
@@ -231,10 +236,25 @@ def _prepares_failures(step: Step, cert: Certificate, goals: Mapping[str, _Set],
             failures.append(f"{name}: bounds outside domain({target})'s |e_l| <= {d.e_l}")
         elif name == "orientation" and not (c.upper is not None and c.upper <= d.rho):
             failures.append(f"orientation: 1 - cos e <= {c.upper} is not inside domain({target})'s {d.rho}")
+        elif name == "distance" and not (c.lower is not None and c.upper is not None and
+                                         -d.spec.e_delta <= c.lower and c.upper <= d.spec.e_delta):
+            failures.append(f"distance: bounds outside domain({target})'s |e_delta| <= {d.spec.e_delta}")
         elif name == "bearing" and not (c.lower is not None and _cos_at_least(d.spec.e_psi, c.lower)):
             failures.append(f"bearing: cos(psi - psi^d) >= {c.lower} is not inside domain({target})'s "
                             f"|e_psi| <= {d.spec.e_psi}")
     return failures
+
+
+def _set_name(text: str | None, kind: str, controller: str | None) -> str | None:
+    """``C`` or ``C/branch`` of ``kind(C)`` / ``kind(C/branch)`` naming a set of ``controller`` (None: it does not)."""
+    if controller is None or text is None or not (text.startswith(f"{kind}(") and text.endswith(")")):
+        return None
+    inner = text[len(kind) + 1:-1]
+    if inner == controller:
+        return inner
+    branch = inner.removeprefix(controller + "/")
+    ok = inner.startswith(controller + "/") and branch and not any(ch in branch for ch in "/()")
+    return inner if ok else None
 
 
 def glue_failures(steps: tuple[Step, ...], certs: Mapping[str, Certificate]) -> list[tuple[str, str]]:
@@ -242,45 +262,51 @@ def glue_failures(steps: tuple[Step, ...], certs: Mapping[str, Certificate]) -> 
     out: list[tuple[str, str]] = []
     goals: dict[str, _Set] = {}
     domains: dict[str, _Set] = {}
+    goal_ids: dict[str, str] = {}
     for step in steps:
         if step.kind in ("domain", "goal"):
-            want_end = f"{step.kind}({step.controller})"
-            want_start = f"domain({step.controller})"
-            if step.end != want_end or step.start != want_start:
-                out.append((step.id, f"a {step.kind} step goes from {want_start} to {want_end}"))
+            name = _set_name(step.end, step.kind, step.controller)
+            if name is None or step.start != f"domain({name})":
+                out.append((step.id, f"a {step.kind} step goes from domain({step.controller}[/branch]) to "
+                                     f"{step.kind}({step.controller}[/branch])"))
                 continue
             made, why = _controller_set(step, certs[step.id])
             if made is None:
                 out.append((step.id, why))
                 continue
             table = goals if step.kind == "goal" else domains
-            if step.controller in table:
-                out.append((step.id, f"a second {step.kind} step for {step.controller}"))
-            table[step.controller] = made
-    for ctrl, g in goals.items():
-        d = domains.get(ctrl)
-        gid = next(s.id for s in steps if s.kind == "goal" and s.controller == ctrl)
+            if name in table:
+                out.append((step.id, f"a second {step.kind} step for {name}"))
+            table[name] = made
+            if step.kind == "goal":
+                goal_ids.setdefault(name, step.id)
+    for name, g in goals.items():
+        d = domains.get(name)
+        gid = goal_ids[name]
         if d is None:
-            out.append((gid, f"goal({ctrl}) without a domain step"))
+            out.append((gid, f"goal({name}) without a domain step"))
             continue
         if g.e_l > d.e_l or g.cert.claim.data.outer_level < d.rho:
-            out.append((gid, f"goal({ctrl}) does not start from domain({ctrl}) (outputs or angle)"))
+            out.append((gid, f"goal({name}) does not start from domain({name}) (outputs or angle)"))
         if (g.spec is None) != (d.spec is None) or (g.spec is not None and (
                 not _same_controller(g.spec, d.spec) or not g.spec.outputs_within(d.spec))):
-            out.append((gid, f"the goal and domain certificates of {ctrl} name different controllers"))
+            out.append((gid, f"the goal and domain certificates of {name} name different controllers"))
     for step in steps:
         cert = certs[step.id]
         if step.kind == "prepares":
             out += [(step.id, why) for why in _prepares_failures(step, cert, goals, domains)]
         elif step.kind in ("limit", "envelope"):
-            home = (domains if step.kind == "limit" else goals).get(step.controller)
             where = "domain" if step.kind == "limit" else "goal"
+            name = _set_name(step.start, where, step.controller)
+            home = (domains if step.kind == "limit" else goals).get(name) if name == _set_name(
+                step.end, where, step.controller) else None
             s = cert.claim.system
             if home is None:
-                out.append((step.id, f"no {where} step for {step.controller}"))
+                out.append((step.id, f"no {where} step for {step.start} (a {step.kind} step of {step.controller} "
+                                     f"goes from and to its {where})"))
             elif cert.claim.kind != "angle_bound" or cert.claim.data.level != home.rho or \
                     dict(zip(s.parameters, s.parameter_box, strict=True)) != home.box:
-                out.append((step.id, f"not stated on {where}({step.controller}) (its level or box differ)"))
+                out.append((step.id, f"not stated on {where}({name}) (its level or box differ)"))
             elif step.kind == "limit":
                 data = cert.claim.data
                 if data.controller is not None and data.quantity is not None:

@@ -241,3 +241,16 @@ def test_sdoc_certificates_are_bound_to_their_controller_and_obstacle(run, tmp_p
     (d / "composition.json").write_text(json.dumps(comp))
     code, text = _check(d / "composition.json")
     assert code == 1 and "controller/AVOID3/goal_beta0" in text and "not the closed loop" in text, text
+    # one set per branch: each goal glued to its own domain, so goals swapped between branches (hashes updated)
+    # are valid files that the glue refuses
+    comp = json.loads((out / "certs" / "composition.json").read_text())
+    steps = {s["id"]: s for s in comp["steps"]}
+    assert steps["controller/AVOID3/goal_beta0"]["kind"] == "goal"
+    assert steps["controller/AVOID3/goal_beta0"]["from"] == "domain(AVOID3/beta0)"
+    assert steps["controller/AVOID3/limit_w_max_betapi"]["to"] == "domain(AVOID3/betapi)"
+    d = _copy(out, tmp_path / "branches")
+    a, b = steps["controller/AVOID3/goal_beta0"], steps["controller/AVOID3/goal_betapi"]
+    a["file"], b["file"], a["sha256"], b["sha256"] = b["file"], a["file"], b["sha256"], a["sha256"]
+    (d / "composition.json").write_text(json.dumps(comp))
+    code, text = _check(d / "composition.json")
+    assert code == 1 and "AVOID3/beta" in text and "name different controllers" in text, text
