@@ -20,10 +20,13 @@ wrote) by file name and SHA-256 of the file's bytes, with the sets the step star
    contain its controller's ``delta0 +- E_delta`` and a prepares claim into an SDoC domain keeps the distance
    (constraint ``distance``) inside ``E_delta``.
 
-What the glue does *not* re-derive: the geometry inside a ``prepares`` constraint (the expression of a
-separation in the goal variables) is the writer's, checked only by the interval proof of that claim; and the
-bearing arcs an SSC claim declares (how they follow from the leaders' goals). An SSC goal's separation boxes
-are checked against its controller's ``l^d +- E_l`` like an SBC goal's ``l_C``, ``psi_C``.
+The bearing arcs an SSC claim declares are re-derived: when one of its leaders follows the other by an SBC
+whose goal is a step, the declared arcs must contain the bearings and the relative heading that goal and the
+SSC's ``l^d +- E_l`` allow (:mod:`proofs.ssc_geometry`, interval arithmetic with bisection); otherwise (no such
+goal, or more than one) they are not. What the glue does *not* re-derive: the geometry inside a ``prepares``
+constraint (the expression of a separation in the goal variables) is the writer's, checked only by the interval
+proof of that claim; the arcs of an SDoC claim (they depend on the formation's desired shape). An SSC goal's
+separation boxes are checked against its controller's ``l^d +- E_l`` like an SBC goal's ``l_C``, ``psi_C``.
 """
 
 from __future__ import annotations
@@ -262,7 +265,7 @@ def glue_failures(steps: tuple[Step, ...], certs: Mapping[str, Certificate]) -> 
     out: list[tuple[str, str]] = []
     goals: dict[str, _Set] = {}
     domains: dict[str, _Set] = {}
-    goal_ids: dict[str, str] = {}
+    set_ids: dict[tuple[str, str], str] = {}
     for step in steps:
         if step.kind in ("domain", "goal"):
             name = _set_name(step.end, step.kind, step.controller)
@@ -278,11 +281,15 @@ def glue_failures(steps: tuple[Step, ...], certs: Mapping[str, Certificate]) -> 
             if name in table:
                 out.append((step.id, f"a second {step.kind} step for {name}"))
             table[name] = made
-            if step.kind == "goal":
-                goal_ids.setdefault(name, step.id)
+            set_ids.setdefault((step.kind, name), step.id)
+    leader_goals = tuple((g.spec, g.rho) for g in goals.values() if g.spec is not None)
+    for (kind, name), sid in set_ids.items():
+        made = (goals if kind == "goal" else domains)[name]
+        if made.spec is not None:  # the arcs an SSC declares, against its leaders' goals
+            out += [(sid, why) for why in made.spec.geometry_failures(leader_goals)]
     for name, g in goals.items():
         d = domains.get(name)
-        gid = goal_ids[name]
+        gid = set_ids[("goal", name)]
         if d is None:
             out.append((gid, f"goal({name}) without a domain step"))
             continue

@@ -203,6 +203,10 @@ class SdocSpec:
     #: constraints of domain(this) a prepares claim into it must state
     domain_constraints = ("separation", "distance", "orientation")
 
+    def geometry_failures(self, goals) -> list[str]:
+        """Not re-derived: the bearing and beta arcs depend on the formation's desired shape (module docstring)."""
+        return []
+
 
 def derive_sdoc(spec: SdocSpec) -> DerivedSystem:
     """``sign_cos * cos(beta)`` times the internal dynamics, from the law (10)-(11) and the spec alone."""

@@ -60,6 +60,7 @@ from proofs.controller_base import (
 from proofs.controller_sdoc import ObstacleSpec, SdocSpec, derive_sdoc, sdoc_from_json
 from proofs.exceptions import CertificateFormatError
 from proofs.polynomial import Polynomial, format_rational, parse_rational
+from proofs.ssc_geometry import ssc_arc_failures
 
 __all__ = ["SbcSpec", "LeaderSpec", "SscSpec", "SdocSpec", "ObstacleSpec", "ControllerSpec", "controller_from_json",
            "controller_to_json", "derive_sbc", "derive_ssc", "derive_sdoc", "check_controller", "normal_form",
@@ -133,6 +134,10 @@ class SbcSpec:
         """The outputs this (goal) claim allows lie in those of ``domain`` (beyond the separations)."""
         return self.e_psi <= domain.e_psi
 
+    def geometry_failures(self, goals) -> list[str]:
+        """An SBC claim declares no geometry beyond its own outputs (its bearing arc is ``psi^d +- E_psi``)."""
+        return []
+
     #: constraints of domain(this) a prepares claim into it must state
     domain_constraints = ("separation", "bearing", "orientation")
 
@@ -156,8 +161,9 @@ class SscSpec:
 
     The law (input-output linearisation of :math:`(l_{ik}, l_{jk})`, :math:`s_{ik} = k_1(l^d_{ik} - l_{ik})`)
     does not involve :math:`l^d` itself; the claim's box must contain the declared arcs of the bearings
-    ``psi_ik``, ``psi_jk`` and of the leaders' relative heading ``dtheta`` (how those arcs follow from the
-    leaders' goals and ``l_d`` is the search's geometry, not re-derived here). ``side`` fixes the sign of the
+    ``psi_ik``, ``psi_jk`` and of the leaders' relative heading ``dtheta`` (that they contain what the leaders'
+    goals and ``l_d +- E_l`` imply is proved by the composition glue, :meth:`geometry_failures`, when one leader
+    follows the other by an SBC whose goal is a step: :mod:`proofs.ssc_geometry`). ``side`` fixes the sign of the
     determinant :math:`d\\sin(\\gamma_{ik} - \\gamma_{jk})` (``left``: negative, the follower's point left of
     the directed line from ``leaders[0]`` to ``leaders[1]``); the claim's dynamics must be the internal
     dynamics times that determinant times ``SIDES[side]`` (a positive time rescaling, which the checker proves
@@ -210,6 +216,13 @@ class SscSpec:
 
     def outputs_within(self, domain: SscSpec) -> bool:
         return True  # the separations are compared by the glue itself; SSC has no bearing output
+
+    def geometry_failures(self, goals) -> list[str]:
+        """The declared arcs against the goal of the SBC by which one leader follows the other (``goals``: the
+        composition's ``(spec, level)`` of every goal); not re-derived (no failure) unless exactly one such goal."""
+        placing = [(s, level) for s, level in goals if isinstance(s, SbcSpec) and s.robot != s.leader
+                   and {s.robot, s.leader} == set(self.leaders)]
+        return ssc_arc_failures(self, *placing[0]) if len(placing) == 1 else []
 
     domain_constraints = ("separation_0", "separation_1", "orientation")
 

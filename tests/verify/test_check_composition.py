@@ -7,6 +7,7 @@ import io
 import json
 import subprocess
 import sys
+from fractions import Fraction
 from pathlib import Path
 
 import pytest
@@ -254,3 +255,24 @@ def test_sdoc_certificates_are_bound_to_their_controller_and_obstacle(run, tmp_p
     (d / "composition.json").write_text(json.dumps(comp))
     code, text = _check(d / "composition.json")
     assert code == 1 and "AVOID3/beta" in text and "name different controllers" in text, text
+
+
+def test_ssc_arcs_narrower_than_the_leaders_goals_imply_fail_the_composition(run, tmp_path):
+    """The S13S23 goal with a narrower psi_jk arc is a valid file on its own (its box still contains the arc);
+    the glue re-derives the arcs from goal(SB12) and l_d +- E_l and refuses it, naming the step."""
+    import hashlib
+
+    _, out = run
+    d = _copy(out, tmp_path)
+    path = d / "S13S23.goal.json"
+    data = json.loads(path.read_text())
+    centre, half = data["claim"]["controller"]["arcs"]["psi_jk"]
+    data["claim"]["controller"]["arcs"]["psi_jk"] = [centre, str(Fraction(half) / 4)]
+    assert check_certificate(certificate_from_json(data)).valid
+    path.write_text(json.dumps(data))
+    comp = json.loads((d / "composition.json").read_text())
+    step = next(s for s in comp["steps"] if s["id"] == "controller/S13S23/goal")
+    step["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    (d / "composition.json").write_text(json.dumps(comp))
+    code, text = _check(d / "composition.json")
+    assert code == 1 and "controller/S13S23/goal" in text and "narrower than the leaders' goals imply" in text, text
