@@ -11,7 +11,7 @@ from __future__ import annotations
 import json
 import math
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 from hybrid.errors import InputError
@@ -156,7 +156,7 @@ def run_whole(args, formation: Formation) -> int:
         from hybrid.provenance import versions
 
         out = {"config": args.config, "run_verdict": verdict, "seed": args.seed, "chunk_size": chunk,
-               "runs_requested": args.runs, "duration": args.duration, "targets": [t.__dict__ for t in targets],
+               "runs_requested": args.runs, "duration": args.duration, "targets": [asdict(t) for t in targets],
                "summary": result.summary, "alarms": list(result.alarms), "runs": list(result.runs),
                "timings": timings, "versions": versions(),
                "reproduce": "sim.run_montecarlo.reproduce_run(payload, run) with this seed and chunk_size"}

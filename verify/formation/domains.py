@@ -85,10 +85,8 @@ def certify_controllers(formation: Formation, options: DomainOptions = DomainOpt
     leaders = frozenset(ld for c in formation.controllers for ld in c.leaders)
     results: dict[str, ControllerResult] = {}
     ctx = CertifyContext(formation, envelopes, results, options, leaders)
-    if workers == 1 or multiprocessing.get_start_method(allow_none=True) not in (None, "fork"):
-        waves = [[robot] for robot in order]  # one robot at a time, as the cascade reads
-    else:
-        waves = _waves(formation, order)
+    # one robot at a time, as the cascade reads; with workers, every robot whose leaders are done at once
+    waves = _waves(formation, order) if workers > 1 else [[robot] for robot in order]
     for wave in waves:
         todo = [ctrl for robot in wave for ctrl in formation.palette(robot)]
         if workers > 1 and len(todo) > 1:
