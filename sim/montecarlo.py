@@ -46,6 +46,7 @@ from .controllers import wrap_angle
 from .ekf import EKFOptions
 from .kinds import SIM_KINDS, SimKind, sampled_kinds
 from .regions import BoxRegion, SampleRegion
+from .robust_check import RobustClaim, RobustRecorder, RobustRuns
 from .supervisor import SupervisorOptions
 
 __all__ = ["MonteCarloOptions", "ReferenceInputs", "ControllerSetup", "ChunkSpec", "ChunkPayload", "ChunkSimulation",
@@ -134,6 +135,9 @@ class MonteCarloOptions:
     ekf_tol_w: float = 0.15
     ekf_tol_heading: float = math.radians(10.0)
     max_alarms: int = 100
+    #: EKF runs against a sampled-loop claim (:mod:`sim.robust_check`): the latest time [s] from which the
+    #: assumptions must hold for the run to be checked (the EKF's warm-up; later runs count as violations)
+    robust_warmup: float = 10.0
     plot_samples: int = 5000
     controllers: tuple[str, ...] = ()  # empty: every SBC and SSC
     progress: bool = True
@@ -198,11 +202,18 @@ class ControllerSetup:
         desired mode (the cascade assumption of the certificates).
     reference : ReferenceInputs or None
         Draw the reference robot's inputs inside these bounds (None: the config's inputs).
+    robust : RobustClaim or None
+        The controller's sampled-loop certificate: every EKF run is checked against it
+        (:mod:`sim.robust_check`); None when there is none.
+    robust_note : str
+        Why there is no ``robust`` claim (reported beside the EKF runs).
     """
 
     goal: BoxRegion | None = None
     leader_goals: tuple[tuple[str, BoxRegion], ...] = ()
     reference: ReferenceInputs | None = None
+    robust: RobustClaim | None = None
+    robust_note: str = ""
 
 
 def _shape_poses(formation: Formation) -> np.ndarray:
@@ -328,7 +339,7 @@ def _place_with_leaders(formation: Formation, controller, states: np.ndarray,
 
 
 def _simulate_chunk(formation, controller, poses0, references, group, region, goal, goal_box,
-                    opts: MonteCarloOptions, sim_seed: int) -> ChunkSimulation:
+                    opts: MonteCarloOptions, sim_seed: int, robust: RobustClaim | None = None) -> ChunkSimulation:
     """Simulate a chunk's runs once with the true state and once with the EKF, all input profiles together.
 
     One batched simulation of ``2 n`` copies: copy ``k < n`` is run ``k`` in the true-state loop, copy
@@ -358,9 +369,16 @@ def _simulate_chunk(formation, controller, poses0, references, group, region, go
     j = names.index(controller.robot)
     # which EKF pair is (first leader -> robot): the simulator's pair order is palette-driven
     pair = ekf_pairs(formation).index((first_leader, j))
+    recorder = None
+    if robust is not None:
+        robust_pair = ekf_pairs(formation).index((names.index(robust.leader), j))
+        recorder = RobustRecorder(robust, names, controller.robot, d, robust_pair, n_steps, n, angular)
 
     def observer(k, t, poses, est, active, v, w):
-        x = _unwrap_near(relative_state(controller, poses, names, d), center, angular)
+        x_raw = relative_state(controller, poses, names, d)
+        if recorder is not None:
+            recorder.observe(k, poses, est, v, w, x_raw[n:])
+        x = _unwrap_near(x_raw, center, angular)
         stayed[:] &= region.contains(x)
         saturated[:] |= (np.abs(v[:, j]) >= v_lim) | (np.abs(w[:, j]) >= w_lim)
         if k >= window_start:
@@ -386,10 +404,15 @@ def _simulate_chunk(formation, controller, poses0, references, group, region, go
     else:
         reached_i = in_goal[:n] & (count[0] > 0)
         reached_e = _tolerant_goal(goal_box, opts).contains(final[n:])
+    robust_runs = None
+    if recorder is not None:
+        robust_runs = recorder.finish(1.0 / rate, int(round(opts.robust_warmup * rate)), window_start,
+                                      nf[n:])
     return ChunkSimulation(stayed_ideal=stayed[:n] & ~nf[:n], reached_ideal=reached_i & ~nf[:n],
                            final_ideal=final[:n], saturated_ideal=saturated[:n], stayed_ekf=stayed[n:] & ~nf[n:],
                            reached_ekf=reached_e & ~nf[n:], errors_ekf=acc_err[n:] / max(count[0], 1),
-                           nonfinite=nf[:n] | nf[n:])
+                           nonfinite=nf[:n] | nf[n:], final_ekf=final[n:], saturated_ekf=saturated[n:],
+                           robust=robust_runs)
 
 
 @dataclass(frozen=True)
@@ -410,6 +433,12 @@ class ChunkSimulation:
         Mean ``|v|``, ``|w|`` and heading errors of the first leader's estimate over the settle window.
     nonfinite : ndarray of bool
         Either run became non-finite.
+    final_ekf : ndarray, shape (n, 3)
+        The EKF run's relative state averaged over the settle window.
+    saturated_ekf : ndarray of bool
+        The EKF run's command reached the robot's ``v_max`` / ``w_max`` at some sample.
+    robust : RobustRuns or None
+        The EKF runs against the controller's sampled-loop claim (:mod:`sim.robust_check`), when it has one.
     """
 
     stayed_ideal: np.ndarray
@@ -420,6 +449,9 @@ class ChunkSimulation:
     reached_ekf: np.ndarray
     errors_ekf: np.ndarray
     nonfinite: np.ndarray
+    final_ekf: np.ndarray | None = None
+    saturated_ekf: np.ndarray | None = None
+    robust: RobustRuns | None = None
 
 
 class ChunkSpec(Protocol):
@@ -512,7 +544,7 @@ def montecarlo_chunk(chunk: ChunkSpec, payload: ChunkPayload) -> ChunkRuns:
     goal_box = setup.goal if setup is not None else None
     references = [with_reference(formation, profile).reference for profile in profiles]
     simulation = _simulate_chunk(formation, ctrl, poses0, references, group, region, goal_fn, goal_box, opts,
-                                 sim_seed)
+                                 sim_seed, setup.robust if setup is not None else None)
     return ChunkRuns(index=chunk.index, start=chunk.start, states=states, inside=inside, valid=valid,
                      from_outer=np.arange(size) >= n_in, poses0=poses0, group=group, profiles=tuple(profiles),
                      sim_seed=sim_seed, leader_states=tuple(leader_states.items()), simulation=simulation)

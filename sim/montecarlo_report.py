@@ -7,7 +7,10 @@ order) into a :class:`ControllerReport`:
 * **soundness alarms**: ideal runs that start inside a *certified* region and leave it or miss the
   goal (each records the seed, chunk and initial state to reproduce it, :func:`sim.montecarlo.reproduce_alarm`),
 * the empirical region-of-attraction volume (inside the outer box) against the region's volume,
-* the EKF success rate and estimation-error statistics.
+* the EKF success rate and estimation-error statistics,
+* with a sampled-loop claim (:mod:`sim.robust_check`), the EKF runs against it: how many were checked, how many
+  violated its assumptions (by reason), the **robust soundness alarms** (checked runs that left the certified
+  domain or missed the robust goal) and the estimation errors observed along the checked runs.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from hybrid.formation import Formation
 from hybrid.provenance import versions
 
 from .montecarlo import ChunkPayload, ChunkRuns, MonteCarloOptions, state_names
+from .robust_check import ERROR_NAMES, REASONS
 
 __all__ = ["ControllerReport", "MonteCarloResult", "score_controller", "montecarlo_result"]
 
@@ -54,6 +58,10 @@ class ControllerReport:
     # wall time and executor of the campaign (left out of the JSON, which is identical on every executor)
     seconds: float = field(default=0.0, compare=False)
     executor: str = field(default="", compare=False)
+    #: the EKF runs against the sampled-loop claim (``claim`` None, with ``reason``, when there is none)
+    robust: dict = field(default_factory=dict)
+    robust_alarms: tuple[dict, ...] = ()
+    robust_alarm_count: int = 0
 
 
 @dataclass(frozen=True)
@@ -66,7 +74,9 @@ class MonteCarloResult:
 
     @property
     def alarm_count(self) -> int:
-        return sum(r.alarm_count for r in self.reports)
+        """Soundness alarms of every controller: ideal runs against the idealised claims, EKF runs against the
+        sampled-loop claims."""
+        return sum(r.alarm_count + r.robust_alarm_count for r in self.reports)
 
     def to_json(self) -> dict:
         return {"formation": self.formation, "seed": self.seed, "options": self.options, "versions": self.versions,
@@ -131,6 +141,53 @@ def _alarms(formation: Formation, payload: ChunkPayload, controller_index: int,
     return alarms, alarm_count
 
 
+def _robust(formation: Formation, payload: ChunkPayload, controller_index: int, runs: Sequence[ChunkRuns],
+            valid: np.ndarray) -> tuple[dict, list[dict], int]:
+    """The EKF runs against the controller's sampled-loop claim: summary, first alarms, alarm count."""
+    setup, opts = payload.setup, payload.options
+    claim = setup.robust if setup is not None else None
+    if claim is None:
+        note = setup.robust_note if setup is not None and setup.robust_note else "no sampled-loop certificate given"
+        return {"claim": None, "reason": note, "ekf_runs": int(valid.sum()), "checked": 0,
+                "assumption_violations": 0, "violations_by_reason": {}, "alarms": 0}, [], 0
+    rr = [r.simulation.robust for r in runs]
+    checked, reason, k0 = (np.concatenate([getattr(x, k) for x in rr]) for k in ("checked", "reason", "k0"))
+    alarm = np.concatenate([x.alarm for x in rr])
+    observed = np.concatenate([x.observed for x in rr])
+    dt = rr[0].dt if rr else 0.0
+    checked, alarm = checked & valid, alarm & valid
+    violated = valid & ~checked
+    by_reason = {REASONS[c]: int(((reason == c) & violated).sum()) for c in range(1, len(REASONS))}
+    seen = {}
+    for k, name in enumerate(ERROR_NAMES):
+        col = observed[checked, k]
+        seen[name] = float(np.max(col)) if len(col) else None
+    k0_checked = k0[checked] * dt
+    alarms: list[dict] = []
+    count = int(alarm.sum())
+    for res, x in zip(runs, rr, strict=True):
+        for k in np.flatnonzero(x.alarm & res.valid)[: max(opts.max_alarms - len(alarms), 0)]:
+            alarms.append({
+                "controller": payload.controller, "controller_index": controller_index, "seed": opts.seed,
+                "chunk": res.index, "index_in_chunk": int(k), "run": res.start + int(k), "loop": "EKF",
+                "initial_state": dict(zip(state_names(formation.controller(payload.controller)),
+                                          map(float, res.states[k]), strict=True)),
+                "k0_s": float(x.k0[k] * x.dt),
+                "state_at_k0": [float(s) for s in x.state_k0[k]],
+                "final_state": [float(s) for s in res.simulation.final_ekf[k]]
+                if res.simulation.final_ekf is not None else None,
+                "left_domain": bool(x.left_domain[k]), "missed_goal": bool(x.missed_goal[k]),
+                "observed_errors": dict(zip(ERROR_NAMES, map(float, x.observed[k]), strict=True)),
+                "reference": res.profiles[int(res.group[k])], "duration": opts.duration})
+    summary = {"claim": claim.to_json(), "ekf_runs": int(valid.sum()), "checked": int(checked.sum()),
+               "assumption_violations": int(violated.sum()),
+               "violations_by_reason": {k: v for k, v in by_reason.items() if v},
+               "alarms": count, "warmup_s": opts.robust_warmup,
+               "k0_s_max": float(np.max(k0_checked)) if len(k0_checked) else None,
+               "observed_errors_max": seen}
+    return summary, alarms, count
+
+
 def score_controller(formation: Formation, payload: ChunkPayload, controller_index: int, runs: Sequence[ChunkRuns],
                      seconds: float = 0.0, executor: str = "") -> ControllerReport:
     """The statistics of one controller's runs (see the module docstring).
@@ -177,6 +234,7 @@ def score_controller(formation: Formation, payload: ChunkPayload, controller_ind
                            "p95": float(np.percentile(col, 95)), "max": float(np.max(col))} if len(col) else {}
     # the outer-box half of the samples is uniform in the outer box, so the empirical basin inside it
     # has volume vol(outer) * P(reach | uniform in outer box); unrealisable states count as misses
+    robust, robust_alarms, robust_count = _robust(formation, payload, controller_index, runs, valid)
     frac_outer = float(np.mean((reached_i & valid)[from_outer])) if from_outer.any() else 0.0
     empirical = outer.volume() * frac_outer
     rvol = region.volume()
@@ -194,7 +252,8 @@ def score_controller(formation: Formation, payload: ChunkPayload, controller_ind
         volume_ratio=empirical / rvol if rvol > 0 else math.inf, alarms=tuple(alarms), alarm_count=alarm_count,
         ekf_errors=ekf_errors,
         scatter={k: v[: opts.plot_samples] for k, v in scatter.items()} | {"box": region.bounding_box()},
-        success_fraction=ideal["inside_stayed_and_reached"], sets=sets, seconds=seconds, executor=executor)
+        success_fraction=ideal["inside_stayed_and_reached"], sets=sets, seconds=seconds, executor=executor,
+        robust=robust, robust_alarms=tuple(robust_alarms), robust_alarm_count=robust_count)
 
 
 def montecarlo_result(formation: Formation, opts: MonteCarloOptions, chunk_size: int,

@@ -57,6 +57,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="only this controller (repeatable)")
     p.add_argument("--duration", type=float, default=None,
                    help="simulated seconds per run (default 30 with certified domains, else 20)")
+    p.add_argument("--ekf-warmup", type=float, default=None, metavar="S",
+                   help="EKF runs are checked against a controller's sampled-loop certificate from the first sample "
+                        "after which its assumptions hold to the end; a run where that is later than S seconds "
+                        "counts as an assumption violation (default 10, at most a third of the duration)")
     p.add_argument("--chunk-size", type=int, default=None,
                    help="runs simulated together (default: about n/8, between 32 and 1000; results depend on it, "
                         "not on the executor)")
@@ -102,17 +106,21 @@ def run(args) -> int:
         raise MonteCarloInputError(f"--duration {duration}: must be a positive number of seconds")
     if not (args.outer_factor >= 1 and math.isfinite(args.outer_factor)):
         raise MonteCarloInputError(f"--outer-factor {args.outer_factor}: must be a number >= 1")
+    warmup = min(10.0, duration / 3) if args.ekf_warmup is None else args.ekf_warmup
+    if not (0 <= warmup < duration):
+        raise MonteCarloInputError(f"--ekf-warmup {args.ekf_warmup}: must be >= 0 and below the duration "
+                                   f"({duration:g} s)")
     if args.chunk_size is not None and args.chunk_size < 1:
         raise MonteCarloInputError(f"--chunk-size {args.chunk_size}: must be positive")
     start = time.perf_counter()
     with Progress(quiet=args.no_progress) as progress:
-        return _run(args, formation, start, progress, certified_mode, duration)
+        return _run(args, formation, start, progress, certified_mode, duration, warmup)
 
 
-def _run(args, formation, start, progress, certified_mode: bool, duration: float) -> int:
+def _run(args, formation, start, progress, certified_mode: bool, duration: float, warmup: float) -> int:
     from sim.certificate_regions import regions_from_directory
     from sim.kinds import sampled_kinds
-    from sim.montecarlo import MonteCarloOptions
+    from sim.montecarlo import MonteCarloOptions, auto_chunk_size
     from verify.crosscheck.certified_regions import certified_campaign, certify_in_process, load_composition
     from verify.crosscheck.montecarlo import run_montecarlo
 
@@ -137,11 +145,12 @@ def _run(args, formation, start, progress, certified_mode: bool, duration: float
                                 chunk_size=args.chunk_size, controllers=tuple(args.controller),
                                 outer_factor=args.outer_factor,
                                 outer=args.outer or ("validity" if certified_mode else "scaled"),
-                                progress=not args.no_progress)
+                                robust_warmup=warmup, progress=not args.no_progress)
     began = time.perf_counter()
     names = [c.name for c in formation.controllers if c.kind in sampled_kinds()
              and (not args.controller or c.name in args.controller)]
-    progress(f"Monte Carlo: {args.runs} runs per controller for {', '.join(names)} (chunks of {args.chunk_size})")
+    chunk = options.chunk_size or auto_chunk_size(args.runs)
+    progress(f"Monte Carlo: {args.runs} runs per controller for {', '.join(names)} (chunks of {chunk})")
     with executor_from_args(args) as executor:
         result = run_montecarlo(formation, options, regions, setups, executor)
     timings["montecarlo"] = time.perf_counter() - began
@@ -161,6 +170,13 @@ def _run(args, formation, start, progress, certified_mode: bool, duration: float
             print(f"  SOUNDNESS ALARM: seed {a['seed']} chunk {a['chunk']} index {a['index_in_chunk']} "
                   f"initial state {a['initial_state']} (left region: {a['left_region']}, "
                   f"missed goal: {a['missed_goal']}, inputs saturated: {a.get('saturated')})")
+        for line in _robust_lines(r.robust):
+            print(f"  {line}")
+        for a in r.robust_alarms[:10]:
+            print(f"  SOUNDNESS ALARM (EKF loop vs sampled-loop certificate): seed {a['seed']} chunk {a['chunk']} "
+                  f"index {a['index_in_chunk']} from t = {a['k0_s']:.3g} s at state {_state(a['state_at_k0'])} "
+                  f"(left domain: {a['left_domain']}, missed robust goal: {a['missed_goal']})")
+    _summary(result)
     if args.json:
         data = result.to_json()
         data["notes"] = notes
@@ -174,6 +190,39 @@ def _run(args, formation, start, progress, certified_mode: bool, duration: float
         print(f"{result.alarm_count} soundness alarm(s)")
         return 1
     return 0
+
+
+def _robust_lines(robust: dict) -> list[str]:
+    """What the EKF runs did against the controller's sampled-loop certificate."""
+    if not robust:
+        return []
+    if robust.get("claim") is None:
+        return [f"EKF vs sampled-loop certificate: none CERTIFIED, 0 of {robust['ekf_runs']} EKF runs checked "
+                f"({robust['reason']})"]
+    reasons = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in robust["violations_by_reason"].items()) or "none"
+    seen = robust["observed_errors_max"]
+    obs = ("; largest errors observed on checked runs: " + ", ".join(
+        f"{k.replace('_error', '')} {v:.3g}" for k, v in seen.items() if v is not None)) if robust["checked"] else ""
+    c = robust["claim"]
+    return [f"EKF vs sampled-loop certificate (T = {c['sample_period_s'] * 1e3:.3g} ms): {robust['checked']} of "
+            f"{robust['ekf_runs']} EKF runs checked, {robust['assumption_violations']} assumption violations "
+            f"({reasons}), {robust['alarms']} alarms",
+            f"  bounds: range {c['range_error_m']:.3g} m, bearing {c['bearing_error_deg']:.3g} deg, heading "
+            f"{c['heading_error_deg']:.3g} deg, v {c['leader_v_error_m_s']:.3g} m/s, w {c['leader_w_error_rad_s']:.3g} "
+            f"rad/s; assumptions must hold from t <= {robust['warmup_s']:g} s on{obs}"]
+
+
+def _summary(result) -> None:
+    """One line per controller: the alarms of both loops, the EKF runs checked, the conservatism ratio."""
+    print("summary:  controller  ideal alarms  EKF runs checked  assumption violations  EKF alarms  conservatism")
+    for r in result.reports:
+        rb = r.robust or {}
+        print(f"          {r.controller:10s}  {r.alarm_count:12d}  {rb.get('checked', 0):16d}  "
+              f"{rb.get('assumption_violations', 0):21d}  {r.robust_alarm_count:10d}  {r.volume_ratio:12.4g}")
+
+
+def _state(x) -> str:
+    return "(" + ", ".join(f"{v:.4g}" for v in x) + ")"
 
 
 def _pct(x) -> str:

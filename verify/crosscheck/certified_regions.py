@@ -16,6 +16,13 @@ into a :class:`sim.montecarlo.ControllerSetup` per controller (leaders drawn in 
 drawn inside the bounds), so that a run that starts in a certified domain and does not reach the
 certified goal is a genuine soundness alarm.
 
+Beside them, ``check-composition`` certifies each SBC for the sampled loop the robots run (zero-order hold
+at the camera rate, the estimation errors of ``assumptions.estimation``; :mod:`verify.formation.sampled`).
+Where that certificate is CERTIFIED, :func:`certified_campaign` hands it to the engine as a
+:class:`sim.robust_check.RobustClaim` (its domain, robust goal, period, error bounds, the leader's input
+envelope and the reference's change per period), against which every run with the EKF in the loop is checked:
+inside its assumptions, a run that leaves the domain or misses the robust goal is a soundness alarm.
+
 Sources: a ``check-composition --json`` report (:func:`load_composition`) or an in-process
 certification (:func:`certify_in_process`, :func:`sets_from_results`).
 """
@@ -33,15 +40,54 @@ from hybrid.formation import Formation
 from sim.kinds import sampled_kinds
 from sim.montecarlo import ControllerSetup, ReferenceInputs, sampled_kind, state_names
 from sim.regions import BoxRegion
+from sim.robust_check import RobustClaim
 from verify.formation.domains import certify_controllers
+from verify.formation.sampled import certify_sampled
 
-__all__ = ["CompositionFileError", "CertifiedSets", "load_composition", "sets_from_results",
+__all__ = ["CompositionFileError", "CertifiedSets", "SampledSets", "load_composition", "sets_from_results",
            "certify_in_process", "domain_region", "goal_region", "widened", "reference_inputs",
-           "certified_campaign"]
+           "certified_campaign", "robust_claim"]
 
 
 class CompositionFileError(InputError):
     """A ``check-composition`` JSON report is unreadable, malformed or does not match the config."""
+
+
+@dataclass(frozen=True)
+class SampledSets:
+    """One controller's sampled-loop certificate (``sampled_loop`` of a composition row; angles in radians).
+
+    Attributes
+    ----------
+    verdict, reason : str
+        Its verdict at the config's period and, when not CERTIFIED, why.
+    domain, goal : tuple of float or None
+        ``(e_l, e_psi, e_theta)`` of the invariant domain and the robust goal.
+    period : float or None
+        The sample period [s].
+    errors : tuple of float
+        Bounds on the range, bearing, relative-heading, leader speed and turn-rate errors [m, rad, rad, m/s, rad/s].
+    reference_change : tuple of float
+        ``(dv, dw)``: the reference's change per period the certificate allows.
+    leader : str or None
+        The leader robot, and ``leader_envelope`` ``(v_lo, v_hi, w)`` its inputs are assumed in (None: unknown).
+    """
+
+    verdict: str
+    reason: str = ""
+    domain: tuple[float, float, float] | None = None
+    goal: tuple[float, float, float] | None = None
+    period: float | None = None
+    errors: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    reference_change: tuple[float, float] = (0.0, 0.0)
+    leader: str | None = None
+    leader_envelope: tuple[float, float, float] | None = None
+
+    @property
+    def certified(self) -> bool:
+        """CERTIFIED with a domain, a goal, a period and a leader envelope (everything a check needs)."""
+        return (self.verdict == "CERTIFIED" and self.domain is not None and self.goal is not None
+                and self.period is not None and self.leader_envelope is not None)
 
 
 @dataclass(frozen=True)
@@ -56,6 +102,8 @@ class CertifiedSets:
         ``(e_l, e_psi, e_theta)``: output half-widths and orientation bound; None when not certified.
     source : str
         Where the sets come from (a report file or ``in-process certification``).
+    sampled : SampledSets or None
+        The sampled-loop certificate (None: not analysed).
     """
 
     controller: str
@@ -65,6 +113,7 @@ class CertifiedSets:
     domain: tuple[float, float, float] | None
     goal: tuple[float, float, float] | None
     source: str
+    sampled: SampledSets | None = None
 
     @property
     def certified(self) -> bool:
@@ -86,6 +135,50 @@ def _sets_of(region_json: dict | None, where: str) -> tuple[float, float, float]
     if not all(math.isfinite(x) and x >= 0 for x in (e_l, e_psi, e_theta)):
         raise CompositionFileError(f"{where}: half-widths must be finite and non-negative")
     return e_l, e_psi, e_theta
+
+
+def _number(block: dict, key: str, where: str, default=None) -> float:
+    value = block.get(key, default)
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise CompositionFileError(f"{where}: key '{key}': not a number ({value!r})") from None
+    if not (math.isfinite(x) and x >= 0):
+        raise CompositionFileError(f"{where}: key '{key}': must be finite and non-negative")
+    return x
+
+
+def _sampled_of(block, where: str) -> SampledSets | None:
+    """A row's ``sampled_loop`` block (None when the row has none)."""
+    if block is None:
+        return None
+    if not isinstance(block, dict):
+        raise CompositionFileError(f"{where}: not an object")
+    verdict = str(block.get("verdict", "INCONCLUSIVE"))
+    reason = str(block.get("reason") or "")
+    a = block.get("assumptions")
+    if not isinstance(a, dict):
+        return SampledSets(verdict, reason or "no assumptions recorded")
+    aw = f"{where}.assumptions"
+    period = _number(a, "sample_period_s", aw) if a.get("sample_period_s") is not None else None
+    errors = (_number(a, "range_error_m", aw, 0.0), math.radians(_number(a, "bearing_error_deg", aw, 0.0)),
+              math.radians(_number(a, "heading_error_deg", aw, 0.0)), _number(a, "leader_v_error_m_s", aw, 0.0),
+              _number(a, "leader_w_error_rad_s", aw, 0.0))
+    change = a.get("reference_change_per_period") or [0.0, 0.0]
+    if not (isinstance(change, list) and len(change) == 2):
+        raise CompositionFileError(f"{aw}: key 'reference_change_per_period': expected [dv, dw]")
+    ref = (_number({"dv": change[0]}, "dv", aw), _number({"dw": change[1]}, "dw", aw))
+    env = block.get("leader_envelope")
+    leader, envelope = None, None
+    if isinstance(env, dict):
+        ew = f"{where}.leader_envelope"
+        leader = str(env.get("robot"))
+        try:
+            envelope = (float(env["v_lo"]), _number(env, "v_hi", ew), _number(env, "w", ew))
+        except (KeyError, TypeError, ValueError):
+            raise CompositionFileError(f"{ew}: expected numbers v_lo, v_hi, w") from None
+    return SampledSets(verdict, reason, _sets_of(block.get("domain"), f"{where}.domain"),
+                       _sets_of(block.get("goal"), f"{where}.goal"), period, errors, ref, leader, envelope)
 
 
 def load_composition(path: str | Path, formation: Formation | None = None) -> dict[str, CertifiedSets]:
@@ -135,25 +228,41 @@ def load_composition(path: str | Path, formation: Formation | None = None) -> di
                 raise CompositionFileError(f"{where}: '{name}' is {kind} of {robot} in the report but {ctrl.kind} "
                                            f"of {ctrl.robot} in {formation.name}")
         out[name] = CertifiedSets(name, robot, kind, verdict, _sets_of(entry.get("domain"), f"{where}.domain"),
-                                  _sets_of(entry.get("goal"), f"{where}.goal"), str(path))
+                                  _sets_of(entry.get("goal"), f"{where}.goal"), str(path),
+                                  _sampled_of(entry.get("sampled_loop"), f"{where}.sampled_loop"))
     return out
 
 
-def sets_from_results(results: dict, source: str = "in-process certification") -> dict[str, CertifiedSets]:
-    """Certified sets from :func:`verify.formation.domains.certify_controllers` results."""
+def _sampled_from_result(res) -> SampledSets:
+    """:class:`SampledSets` from a :class:`verify.formation.sampled.SampledResult` (its JSON, so both sources agree)."""
+    block = res.to_json()
+    block["assumptions"] = res.assumptions.to_json()
+    return _sampled_of(block, f"sampled loop of {res.controller}")
+
+
+def sets_from_results(results: dict, source: str = "in-process certification",
+                      sampled: dict | None = None) -> dict[str, CertifiedSets]:
+    """Certified sets from :func:`verify.formation.domains.certify_controllers` results (and, when given,
+    :func:`verify.formation.sampled.certify_sampled` results)."""
     out = {}
+    sampled = sampled or {}
     for name, r in results.items():
         def triple(region):
             return None if region is None else (float(region.e_l), float(region.e_psi), float(region.e_theta_bound))
 
-        out[name] = CertifiedSets(name, r.robot, r.kind, r.verdict.name, triple(r.domain), triple(r.goal), source)
+        s = sampled.get(name)
+        out[name] = CertifiedSets(name, r.robot, r.kind, r.verdict.name, triple(r.domain), triple(r.goal), source,
+                                  None if s is None else _sampled_from_result(s))
     return out
 
 
-def certify_in_process(formation: Formation, progress: Callable[[str], None] | None = None
-                       ) -> dict[str, CertifiedSets]:
-    """Certify every controller's domain and goal now (about a minute for the three-robot example)."""
-    return sets_from_results(certify_controllers(formation, progress=progress))
+def certify_in_process(formation: Formation, progress: Callable[[str], None] | None = None,
+                       sampled: bool = True) -> dict[str, CertifiedSets]:
+    """Certify every controller's domain and goal now (about a minute for the three-robot example), and with
+    ``sampled`` each SBC's sampled-loop certificate (a few seconds more)."""
+    results = certify_controllers(formation, progress=progress)
+    loops = certify_sampled(formation, results, progress=progress) if sampled else None
+    return sets_from_results(results, sampled=loops)
 
 
 def _box(formation: Formation, ctrl, half: tuple[float, float, float], certified: bool, source: str) -> BoxRegion:
@@ -249,5 +358,31 @@ def certified_campaign(formation: Formation, certified: dict[str, CertifiedSets]
                 continue
             leaders.append((cname, goal_region(formation, lsets)))
         regions[ctrl.name] = domain_region(formation, sets)
-        setups[ctrl.name] = ControllerSetup(goal_region(formation, sets), tuple(leaders), reference)
+        claim, why = robust_claim(formation, sets)
+        setups[ctrl.name] = ControllerSetup(goal_region(formation, sets), tuple(leaders), reference, claim, why)
     return regions, setups, notes
+
+
+def robust_claim(formation: Formation, sets: CertifiedSets) -> tuple[RobustClaim | None, str]:
+    """The controller's sampled-loop certificate as a :class:`sim.robust_check.RobustClaim`, or None and why not.
+
+    Only a CERTIFIED sampled-loop row becomes a claim (its verdict comes from the checker; nothing here
+    decides one). The reference's change per period is checked only when the leader is the reference robot (a
+    follower-leader holds its inputs over the period, as the certificate assumes and the simulator does).
+    """
+    s = sets.sampled
+    if s is None:
+        return None, "no sampled-loop certificate (the report has no sampled_loop block: --no-sampled?)"
+    if not s.certified:
+        if s.verdict == "CERTIFIED":
+            return None, "the sampled-loop row lacks its period or its leader_envelope (regenerate the report)"
+        return None, f"sampled loop {s.verdict}: {s.reason or 'no reason recorded'}"
+    ctrl = formation.controller(sets.controller)
+    if s.leader not in ctrl.leaders:
+        return None, f"the sampled-loop row's leader {s.leader} is not a leader of {ctrl.name}"
+    domain = _box(formation, ctrl, s.domain, True, f"sampled-loop domain ({sets.source})")
+    goal = _box(formation, ctrl, s.goal, True, f"sampled-loop robust goal ({sets.source})")
+    v_lo, v_hi, w = s.leader_envelope
+    change = s.reference_change if s.leader == formation.reference.robot else None
+    return RobustClaim(domain, goal, s.period, s.errors, s.leader, (v_lo, v_hi), w, change,
+                       f"sampled-loop certificate ({sets.source})"), ""

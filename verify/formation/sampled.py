@@ -669,8 +669,11 @@ def certify_sampled(formation: Formation, results: dict[str, ControllerResult], 
                 continue
             if progress:
                 progress(f"sampled loop: {ctrl.name} at T = {loop.period:.4g} s and its T*")
-            res = certify_sampled_sbc(formation, ctrl, ideal, envelopes[ctrl.leader], loop, options,
-                                      need_envelope=robot in leaders)
+            lead = envelopes[ctrl.leader]
+            res = certify_sampled_sbc(formation, ctrl, ideal, lead, loop, options, need_envelope=robot in leaders)
+            # the leader's input envelope the claim assumes (the Monte Carlo checks the leader's inputs against it)
+            res = replace(res, extra={**res.extra, "leader_envelope": {
+                "robot": ctrl.leader, "v_lo": float(lead.v_lo), "v_hi": float(lead.v_hi), "w": float(lead.w)}})
             out[ctrl.name] = res
             if res.envelope is not None:
                 envs.append(res.envelope)
