@@ -1,9 +1,11 @@
 """Rigorous interval evaluation of expressions of the safe grammar, and the ``interval_inclusion`` claim.
 
-Evaluation uses :mod:`mpmath`'s interval arithmetic (``mpmath.iv``: outward rounding at every
-operation), walking the sympy tree produced by :func:`proofs.expr.parse_expression` — never
-``eval``, never floats. Supported: rationals, + - * /, integer powers, ``sqrt``, ``sin``, ``cos``,
-``pi``.
+Evaluation uses the outward-rounded interval arithmetic of :mod:`proofs.interval_arith` (binary64
+ends moved outward at every operation; ``sin``/``cos`` ends from Arb balls), on the sympy tree produced
+by :func:`proofs.expr.parse_expression` — never ``eval``. The tree is compiled once into closures
+(cached per expression), so a split tree's thousands of leaves do not re-walk it. Interval ends are
+compared with the rational bounds exactly. Supported: rationals, + - * /, integer powers, ``sqrt``,
+``sin``, ``cos``, ``pi``.
 
 ``interval_inclusion``
     For every point of a rational box :math:`B \\subset \\mathbb{R}^n`, each constraint
@@ -15,7 +17,9 @@ operation), walking the sympy tree produced by :func:`proofs.expr.parse_expressi
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import functools
+import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from typing import Any
@@ -23,6 +27,7 @@ from typing import Any
 import mpmath
 import sympy as sp
 
+from proofs import interval_arith as ia
 from proofs.claims import ClaimKind, register_claim_kind
 from proofs.exceptions import CertificateFormatError, ClaimError
 from proofs.expr import ExpressionError, parse_expression
@@ -31,62 +36,89 @@ from proofs.polynomial import format_rational, parse_rational
 __all__ = ["interval_eval", "Constraint", "SplitNode", "IntervalInclusionData", "IntervalInclusionClaim",
            "leaf_violation", "point_violation", "PRECISION_BITS"]
 
-PRECISION_BITS = 80
+#: binary64 ends (the arithmetic of :mod:`proofs.interval_arith`); kept as a name for the JSON readers
+PRECISION_BITS = 53
 iv = mpmath.iv
 
 
-def _iv_rational(q: Fraction | sp.Rational):
-    num, den = (q.numerator, q.denominator) if isinstance(q, Fraction) else (int(q.p), int(q.q))
-    return iv.mpf(num) / iv.mpf(den)
+def _box(box: Mapping[str, tuple[Fraction, Fraction]]) -> dict[str, ia.Interval]:
+    """Each rational side as an outward float interval, converted once per box."""
+    return {k: ia.hull(lo, hi) for k, (lo, hi) in box.items()}
 
 
 def interval_eval(expr: sp.Basic, box: Mapping[str, tuple[Fraction, Fraction]]):
-    """An mpmath interval containing ``expr`` over ``box`` (variable name -> rational interval)."""
-    with mpmath.workprec(PRECISION_BITS):
-        return _eval(expr, box)
+    """An interval (:class:`mpmath.iv.mpf`, exact float ends) containing ``expr`` over ``box``."""
+    lo, hi = _compiled(expr)(_box(box))
+    return iv.mpf([lo, hi])
 
 
-def _eval(e: sp.Basic, box):
+@functools.lru_cache(maxsize=8192)
+def _compiled(e: sp.Basic) -> Callable[[dict], ia.Interval]:
+    """``e`` as a tree of closures over an interval box: the sympy tree is walked once, not at every leaf."""
+    return _compile(e)
+
+
+def _compile(e: sp.Basic) -> Callable[[dict], ia.Interval]:  # noqa: C901 - one branch per node of the grammar
     if isinstance(e, sp.Symbol):
-        lo, hi = box[str(e)]
-        return iv.mpf([_iv_rational(lo).a, _iv_rational(hi).b])
+        name = str(e)
+        return lambda box: box[name]
     if isinstance(e, sp.Rational):
-        return _iv_rational(e)
+        const = ia.from_rational(Fraction(int(e.p), int(e.q)))
+        return lambda box: const
     if e is sp.pi:
-        return iv.pi
-    if isinstance(e, sp.Add):
-        total = _eval(e.args[0], box)
-        for a in e.args[1:]:
-            total = total + _eval(a, box)
-        return total
-    if isinstance(e, sp.Mul):
-        total = _eval(e.args[0], box)
-        for a in e.args[1:]:
-            total = total * _eval(a, box)
-        return total
+        return lambda box: ia.PI
+    if isinstance(e, sp.Add | sp.Mul):
+        first, *rest = (_compile(a) for a in e.args)
+        op = ia.add if isinstance(e, sp.Add) else ia.mul
+
+        def fold(box):
+            total = first(box)
+            for f in rest:
+                total = op(total, f(box))
+            return total
+        return fold
     if isinstance(e, sp.Pow):
-        base = _eval(e.base, box)
-        if e.exp == sp.Rational(1, 2):
-            if base.a < 0:
+        return _compile_power(e, _compile(e.base))
+    if isinstance(e, sp.sin | sp.cos):
+        arg, fn = _compile(e.args[0]), ia.sin if isinstance(e, sp.sin) else ia.cos
+        return lambda box: fn(arg(box))
+    name = type(e).__name__
+
+    def unsupported(box):
+        raise ClaimError(f"unsupported function in interval evaluation: {name}")
+    return unsupported
+
+
+def _compile_power(e: sp.Pow, base: Callable[[dict], ia.Interval]) -> Callable[[dict], ia.Interval]:
+    if e.exp == sp.Rational(1, 2):
+        def square_root(box):
+            b = base(box)
+            if b[0] < 0:
                 raise ClaimError(f"sqrt of a possibly negative interval in {e}")
-            return iv.sqrt(base)
-        if e.exp.is_Integer:
-            n = int(e.exp)
-            if n >= 0:
-                return base**n
-            if base.a <= 0 <= base.b:
-                raise ClaimError(f"division by an interval containing 0 in {e}")
-            return 1 / base ** (-n)
-        if e.exp == sp.Rational(-1, 2):
-            if base.a <= 0:
+            return ia.sqrt(b)
+        return square_root
+    if e.exp == sp.Rational(-1, 2):
+        def inverse_square_root(box):
+            b = base(box)
+            if b[0] <= 0:
                 raise ClaimError(f"1/sqrt of a possibly nonpositive interval in {e}")
-            return 1 / iv.sqrt(base)
+            return ia.inverse(ia.sqrt(b))
+        return inverse_square_root
+    if e.exp.is_Integer:
+        n = int(e.exp)
+        if n >= 0:
+            return lambda box: ia.power(base(box), n)
+
+        def inverse_power(box):
+            b = base(box)
+            if b[0] <= 0 <= b[1]:
+                raise ClaimError(f"division by an interval containing 0 in {e}")
+            return ia.inverse(ia.power(b, -n))
+        return inverse_power
+
+    def unsupported_power(box):
         raise ClaimError(f"unsupported power {e.exp}")
-    if isinstance(e, sp.sin):
-        return iv.sin(_eval(e.args[0], box))
-    if isinstance(e, sp.cos):
-        return iv.cos(_eval(e.args[0], box))
-    raise ClaimError(f"unsupported function in interval evaluation: {type(e).__name__}")
+    return unsupported_power
 
 
 @dataclass(frozen=True)
@@ -122,43 +154,38 @@ class IntervalInclusionData:
     tree: SplitNode
 
 
-def _inside(value, c: Constraint) -> bool:
-    if c.lower is not None:
-        lo = _iv_rational(c.lower)
-        if not (value.a > lo.b if c.strict else value.a >= lo.b):
-            return False
-    if c.upper is not None:
-        hi = _iv_rational(c.upper)
-        if not (value.b < hi.a if c.strict else value.b <= hi.a):
-            return False
-    return True
+def _inside(value: ia.Interval, c: Constraint) -> bool:
+    """Whether every point of ``value`` meets ``c`` (float ends against rationals: exact comparisons)."""
+    lo, hi = value
+    if c.lower is not None and not (lo > c.lower if c.strict else lo >= c.lower):
+        return False
+    if c.upper is not None and not (hi < c.upper if c.strict else hi <= c.upper):
+        return False
+    return not (math.isnan(lo) or math.isnan(hi))
 
 
 def leaf_violation(constraints: Sequence[Constraint], box: Mapping[str, tuple[Fraction, Fraction]]) -> str | None:
     """None when interval evaluation proves every constraint on ``box``; else the first that is not proved."""
-    with mpmath.workprec(PRECISION_BITS):
-        for c in constraints:
-            try:
-                value = _eval(c.expr, box)
-            except (ClaimError, ZeroDivisionError, ValueError) as exc:
-                return f"{c.name}: {exc}"
-            if not _inside(value, c):
-                return f"{c.name}: {c.text} in [{mpmath.nstr(value.a, 8)}, {mpmath.nstr(value.b, 8)}]"
+    fbox = _box(box)
+    for c in constraints:
+        try:
+            value = _compiled(c.expr)(fbox)
+        except (ClaimError, ZeroDivisionError, ValueError, OverflowError) as exc:
+            return f"{c.name}: {exc}"
+        if not _inside(value, c):
+            return f"{c.name}: {c.text} in [{mpmath.nstr(value[0], 8)}, {mpmath.nstr(value[1], 8)}]"
     return None
 
 
 def point_violation(constraints: Sequence[Constraint], point: Mapping[str, Fraction]) -> str | None:
     """A constraint *proved violated* at the rational ``point`` (interval evaluation lands fully outside)."""
-    box = {k: (v, v) for k, v in point.items()}
-    with mpmath.workprec(PRECISION_BITS):
-        for c in constraints:
-            value = _eval(c.expr, box)
-            below = c.lower is not None and (value.b <= _iv_rational(c.lower).a if c.strict
-                                             else value.b < _iv_rational(c.lower).a)
-            above = c.upper is not None and (value.a >= _iv_rational(c.upper).b if c.strict
-                                             else value.a > _iv_rational(c.upper).b)
-            if below or above:
-                return f"{c.name}: {c.text} = [{mpmath.nstr(value.a, 10)}, {mpmath.nstr(value.b, 10)}]"
+    fbox = _box({k: (v, v) for k, v in point.items()})
+    for c in constraints:
+        lo, hi = _compiled(c.expr)(fbox)
+        below = c.lower is not None and (hi <= c.lower if c.strict else hi < c.lower)
+        above = c.upper is not None and (lo >= c.upper if c.strict else lo > c.upper)
+        if below or above:
+            return f"{c.name}: {c.text} = [{mpmath.nstr(lo, 10)}, {mpmath.nstr(hi, 10)}]"
     return None
 
 

@@ -84,12 +84,12 @@ def test_every_written_certificate_checks_and_tampering_breaks_it(run):
             continue
         tampered = out / f"tampered_{f.name}"
         tampered.write_text(json.dumps(raw))
-        assert not check_certificate(certificate_from_json(raw)).valid, f.name
-        # the verb in-process (the interpreter starts once, not ~50 times; the subprocess above covers the exit)
+        # the verb in-process (the interpreter starts once, not ~50 times; the subprocess above covers the exit);
+        # it re-checks with check_certificate, so INVALID (not a format error) is what exit 1 must say
         said = io.StringIO()
         with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
             rc = main(["check-certificate", str(tampered)])
-        assert rc == 1, (f.name, said.getvalue())
+        assert rc == 1 and said.getvalue().startswith("INVALID"), (f.name, said.getvalue())
 
 
 # ---------------------------------------------------------------------------------------------- composition.json

@@ -155,22 +155,32 @@ def test_reverse_relation_is_refuted_with_a_witness(three, results):
     assert "guard" in p.witness["violated"]
 
 
-def test_paper_bearing_150_is_refuted_for_d_positive():
-    """With eq. (19) as printed (150 deg), SB13C's goal misses S13S23C's domain: l23 = 0.915 there."""
+def test_paper_bearing_150_is_refuted_for_d_positive(results):
+    """With eq. (19) as printed (150 deg), SB13C's goal misses S13S23C's domain: l23 = 0.915 there.
+
+    Only SB13 is certified again: its psi_d enters no other controller's certificate (R3 leads nobody),
+    so the others are the module's own results for the unchanged config.
+    """
     data = yaml.safe_load(THREE.read_text())
     data["controllers"]["SB13"]["psi_d"] = 150.0
     f = load_config_text(yaml.safe_dump(data), "paper19.yaml")
-    res = certify_controllers(f, FAST)
+    sb13 = certify_sbc(f, f.controller("SB13"), reference_envelope(f), FAST)
+    assert sb13.verdict is Verdict.CERTIFIED and sb13.goal != results["SB13"].goal
+    res = {**results, "SB13": sb13}
     p = decide_prepares(f, "R3", "SB13", "S13S23", res)
     assert p.verdict is Verdict.REFUTED and "separation_1" in p.witness["violated"]
 
 
-def test_desired_separation_beyond_r1_is_refuted(tmp_path):
+def test_desired_separation_beyond_r1_is_refuted(results):
+    """r1 enters the switching rules, not the controllers' certificates (their certifiers read r2 only):
+    SB13 certified again under r1 = 0.95 is the module's SB13, so the module's results stand for the rest."""
     data = yaml.safe_load(THREE.read_text())
     data["sensors"]["r1"] = 0.95  # below l13^d = l23^d = 1
     f = load_config_text(yaml.safe_dump(data), "r1.yaml")
-    res = certify_controllers(f, FAST)
-    p = decide_prepares(f, "R3", "SB13", "S13S23", res)
+    sb13 = certify_sbc(f, f.controller("SB13"), reference_envelope(f), FAST)
+    assert (sb13.verdict, sb13.domain, sb13.goal) == (results["SB13"].verdict, results["SB13"].domain,
+                                                       results["SB13"].goal)
+    p = decide_prepares(f, "R3", "SB13", "S13S23", results)
     assert p.verdict is Verdict.REFUTED
     assert "guard" in p.witness["violated"]
 
