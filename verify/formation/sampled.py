@@ -63,8 +63,21 @@ the robust goal; its certified applied-input envelope is what a follower of this
 proved exactly) for which the domain and the goal stages above all certify.
 
 What is not proved here: the scalar rate/disturbance arithmetic is floating point (padded by 1e-6
-relative), the estimation bounds are assumptions (the Monte Carlo counts runs that violate them),
-and separation-separation controllers (SSC) have no sampled-data certificate yet.
+relative), the estimation bounds are assumptions (the Monte Carlo counts runs that violate them,
+:mod:`sim.robust_check`), and separation-separation controllers (SSC) have no sampled-data certificate yet.
+
+*Why not SSC (measured on examples/three_robots.yaml).* The construction above carries over in principle (widen
+the SSC parameter arcs :math:`\psi_{ik}, \psi_{jk}, \delta_\theta` by the estimation errors and the intersample
+motion, bound the output disturbances through the law's 2x2 inverse, whose determinant
+:math:`d\sin(\gamma_{jk} - \gamma_{ik})` must then be bounded away from 0 at the *estimated* arguments, and
+time-rescale by it), but for the example it cannot certify anything, for two measured reasons. (1) The
+cascade: the SSC arcs come from the second leader's goal box, and R2's only sampled-loop certificate (SB12)
+is INCONCLUSIVE at 30 Hz (exact-state T* = 12.9 ms < 33.3 ms; with the configured errors
+:math:`|D_l| \le 0.52` against :math:`k_1E_l = 0.098`), so R2 has no sampled-loop goal to build on. (2) The
+configured leader-speed error enters each separation directly: :math:`\dot l_{ik}` picks up
+:math:`(\hat v_i - v_i)\cos\psi_{ik}`, :math:`0.35 \cdot |\cos 155.5^\circ| = 0.32` m/s at S13S23's goal (0.073 m/s
+even with R1->R3's measured 0.080 m/s), against :math:`k_1E_l = 0.062` m/s of S13S23's certified domain: the
+separation box would have to grow at least 5x to stay invariant, where the inputs reach the limits.
 """
 
 from __future__ import annotations
@@ -570,11 +583,16 @@ def certify_sampled_sbc(formation: Formation, ctrl: SBC, ideal: ControllerResult
                                                                 need_envelope, {})[0]
     if t_star is not None and loop.period <= t_star:
         got = _chain(formation, ctrl, ideal, env, loop, options, True, need_envelope)
-    elif t_star is not None:
-        got = (False, f"the period exceeds T* = {t_star * 1e3:.2f} ms; "
-                      + _chain(formation, ctrl, ideal, env, loop, options, False, failed=failed)[1], [], [], None)
     else:
         got = _chain(formation, ctrl, ideal, env, loop, options, False, failed=failed)
+        if got[0]:
+            # T* is the bisection's last certified grid point, a lower bound on the threshold: a period between
+            # it and the threshold is decided by its own exact chain, and when that certifies it is a proved T*
+            got = _chain(formation, ctrl, ideal, env, loop, options, True, need_envelope)
+            if got[0]:
+                t_star, chain_star = loop.period, got
+        if not got[0] and t_star is not None:
+            got = (False, f"the period exceeds T* = {t_star * 1e3:.2f} ms; {got[1]}", [], [], None)
     ok, why, regions, certs, goal_env = got
     seconds = time.perf_counter() - start
     reg = [(r.e_l, r.e_psi, r.e_theta) for r in regions]

@@ -154,3 +154,20 @@ def test_composition_rows_state_their_assumptions_and_t_star():
         assert row["sampled_loop"]["reason"]
     text = format_report(report)
     assert "T* =" in text and "idealised loop" in text
+
+
+def test_a_period_just_above_the_bisections_t_star_is_decided_by_its_own_chain(three, ideal):
+    """A coarse bisection stops at a grid point below the threshold; the config's period (between the two) is
+    still CERTIFIED by its own exact chain, and becomes the proved T*."""
+    loop = replace(loop_assumptions(three, 1 / 400), range_error=0.001, bearing_error=math.radians(0.05),
+                   heading_error=math.radians(0.6), v_error=0.004, w_error=0.025)
+    coarse = SampledOptions(bisection=4)
+    res = certify_sampled_sbc(three, three.controller("SB12"), ideal["SB12"], reference_envelope(three), loop, coarse)
+    assert res.verdict is Verdict.CERTIFIED, res.reason
+    assert res.t_star is not None and res.t_star >= loop.period
+    for name, cert in res.certificates:
+        assert check_certificate(cert).valid, name
+    # twice the period is beyond the threshold: not certified, and the reason names T*
+    slow = certify_sampled_sbc(three, three.controller("SB12"), ideal["SB12"], reference_envelope(three),
+                               replace(loop, period=2 * loop.period), coarse)
+    assert slow.verdict is Verdict.INCONCLUSIVE and "T*" in slow.reason
