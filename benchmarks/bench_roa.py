@@ -24,7 +24,9 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 import numpy as np  # noqa: E402
 from formcert_systems import (  # noqa: E402
     khalil,
+    limit_cycle_area,
     pendulum,
+    sublevel_area,
     true_level_pendulum,
     true_level_planar,
     vanderpol,
@@ -129,46 +131,28 @@ def _run(system, V, options, bound):
     return res, time.perf_counter() - start
 
 
-def limit_cycle_area(mu: float = 1.0) -> float:
-    """Area inside the Van der Pol limit cycle (forward time), one period by event detection."""
-    from scipy.integrate import solve_ivp
-
-    def field(_t, z):
-        return [z[1], mu * (1 - z[0] ** 2) * z[1] - z[0]]
-
-    z0 = solve_ivp(field, (0, 100), [2.0, 0.0], rtol=1e-10, atol=1e-12).y[:, -1]
-
-    def crossing(_t, z):
-        return z[1]
-
-    crossing.direction = -1
-    sol = solve_ivp(field, (0, 50), z0, rtol=1e-11, atol=1e-12, events=crossing, dense_output=True)
-    t0, t1 = sol.t_events[0][:2]
-    x, y = sol.sol(np.linspace(t0, t1, 200001))
-    return 0.5 * abs(float(np.sum(x[:-1] * y[1:] - x[1:] * y[:-1])))
-
-
 def search_row(quick: bool) -> None:
+    """``--search-V`` on Van der Pol mu = 1: share of the limit cycle's area covered by the certified set."""
     from verify.sos.lyapunov_search import VSearchOptions, search_lyapunov
 
     system, V0 = vanderpol()
     area = limit_cycle_area(1.0)
-    options = VSearchOptions(iterations=1 if quick else 3, restarts=1 if quick else 2)
-    start = time.perf_counter()
-    out = search_lyapunov(system, V0, 4, options)
-    wall = time.perf_counter() - start
-    xs = np.linspace(-3.5, 3.5, 1401)
-    X, Y = np.meshgrid(xs, xs)
-    cell = (xs[1] - xs[0]) ** 2
-
-    def covered(V, level):
-        return float(np.sum(np.asarray(V.evaluate_generic([X.ravel(), Y.ravel()], float)) <= level)) * cell
-
-    first = covered(V0, out.history[0][0])
-    best = covered(out.V, float(out.result.level))
-    print(f"\n--search-V 4 on Van der Pol mu = 1: limit-cycle area {area:.4f}; quadratic V covers {first / area:.1%}, "
-          f"the searched quartic V {best / area:.1%} (certified level {float(out.result.level):.6g}, "
-          f"{len(out.history)} certified iterates, {wall:.1f} s; {out.reason})")
+    first = None
+    for degree in (4,) if quick else (4, 6):
+        options = VSearchOptions(iterations=1 if quick else 3, restarts=1 if quick else 2)
+        start = time.perf_counter()
+        out = search_lyapunov(system, V0, degree, options)
+        wall = time.perf_counter() - start
+        if first is None:
+            first = sublevel_area(V0, out.history[0][0])
+            print(f"\n--search-V on Van der Pol mu = 1: limit-cycle area {area:.4f}; the quadratic V covers "
+                  f"{first / area:.1%}")
+        if out.result.level is None:
+            print(f"  degree {degree}: nothing certified ({out.reason})")
+            continue
+        best = sublevel_area(out.V, float(out.result.level))
+        print(f"  degree {degree}: the searched V covers {best / area:.1%} (certified level "
+              f"{float(out.result.level):.6g}, {len(out.history)} certified iterates, {wall:.1f} s; {out.reason})")
 
 
 def drake_rows() -> None:

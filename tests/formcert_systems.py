@@ -12,6 +12,7 @@ import math
 from fractions import Fraction
 
 import numpy as np
+from scipy.integrate import solve_ivp
 from scipy.optimize import brentq, minimize, minimize_scalar
 
 from proofs.certificate import AngleRecast, OriginalSystem, SystemSpec
@@ -98,3 +99,29 @@ def true_level_pendulum(b: float = 1.0) -> float:
         if vdot(res.x) >= -1e-9 and away(res.x) >= 0:
             best = min(best, float(res.fun))
     return best
+
+
+def limit_cycle_area(mu: float = 1.0) -> float:
+    """Area inside the Van der Pol limit cycle (forward time), one period by event detection."""
+
+    def field(_t, z):
+        return [z[1], mu * (1 - z[0] ** 2) * z[1] - z[0]]
+
+    z0 = solve_ivp(field, (0, 100), [2.0, 0.0], rtol=1e-10, atol=1e-12).y[:, -1]
+
+    def crossing(_t, z):
+        return z[1]
+
+    crossing.direction = -1
+    sol = solve_ivp(field, (0, 50), z0, rtol=1e-11, atol=1e-12, events=crossing, dense_output=True)
+    t0, t1 = sol.t_events[0][:2]
+    x, y = sol.sol(np.linspace(t0, t1, 200001))
+    return 0.5 * abs(float(np.sum(x[:-1] * y[1:] - x[1:] * y[:-1])))
+
+
+def sublevel_area(V: Polynomial, level: float, half_width: float = 3.5, points: int = 1401) -> float:
+    """Area of :math:`\\{V \\le \\gamma\\}` inside the square :math:`|x_1|, |x_2| \\le` ``half_width`` (grid count)."""
+    xs = np.linspace(-half_width, half_width, points)
+    X, Y = np.meshgrid(xs, xs)
+    inside = np.asarray(V.evaluate_generic([X.ravel(), Y.ravel()], float)) <= level
+    return float(np.sum(inside)) * (xs[1] - xs[0]) ** 2

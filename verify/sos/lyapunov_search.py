@@ -60,8 +60,13 @@ class VSearchOptions:
         The V step averages V over the points with :math:`V_k \\le` ``sample_scale`` :math:`\\gamma_k`.
     box_scale : float
         The volume box is the initial set's bounding box times this.
-    stall, patience : float, int
-        Stop after ``patience`` rounds in a row that grow the best certified volume by less than ``stall``.
+    stall : float
+        A candidate counts as growth when it enlarges the best certified volume by more than this fraction;
+        the search stops after a round without growth.
+    patience : int
+        SOS V steps per round (each from the last accepted V, with its certified multiplier), while they grow.
+    growth : float
+        The V step's hinge points lie this fraction outside the current certified set's boundary.
     time_budget : float
         Seconds for the whole search (checked between rounds).
     """
@@ -73,8 +78,10 @@ class VSearchOptions:
     samples: int = 20000
     sample_scale: float = 3.0
     box_scale: float = 3.0
-    stall: float = 2e-3
-    patience: int = 1  # SOS V steps per round (with the certified multiplier fixed), kept while they grow the set
+    stall: float = 1e-3
+    # SOS V steps per round (with the certified multiplier fixed), kept while they grow the set: on Van der Pol
+    # (mu = 1) six small steps (hinge points 1.5 % outside the set) take degree 6 from 79 % to 98 % of the basin
+    patience: int = 6
     simulation_points: int = 20000
     simulation_time: float = 20.0
     simulation_steps: int = 1000
@@ -83,8 +90,8 @@ class VSearchOptions:
     directions: int = 240
     radial_points: int = 120
     hinge_points: int = 720
-    growth: float = 0.05
-    time_budget: float = 240.0
+    growth: float = 0.015
+    time_budget: float = 300.0
     seed: int = 0
 
 

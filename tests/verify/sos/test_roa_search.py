@@ -6,7 +6,7 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
-from formcert_systems import vanderpol
+from formcert_systems import limit_cycle_area, sublevel_area, vanderpol
 
 from proofs.checker import check_certificate
 from proofs.polynomial import Polynomial
@@ -36,19 +36,24 @@ def test_sos_program_finds_the_smallest_shift_that_makes_a_quartic_sos():
     assert prog.solve().values is None
 
 
-def test_search_V_enlarges_the_certified_region_and_certifies_the_V_it_returns():
+def test_search_V_covers_the_van_der_pol_basin_and_certifies_the_V_it_returns():
+    # issue 17's coverage target (95 % of the area inside the limit cycle; LyZNet's degree-6 SOS V covers 94.1 %)
+    # with a degree-6 V (a quartic V levels off near 84 % in benchmarks/bench_roa.py)
     system, V0 = vanderpol()
     options = VSearchOptions(roa=RoaOptions(sos=SosOptions(multiplier_degree=2, low_degree_multipliers=False),
                                             max_multiplier_degree=4, escalation_budget=20.0),
-                             iterations=1, restarts=1, shape_evaluations=300, simulation_points=3000,
+                             iterations=2, restarts=1, shape_evaluations=300, simulation_points=3000,
                              directions=120, radial_points=80, samples=6000, time_budget=60.0)
-    out = search_lyapunov(system, V0, 4, options)
+    out = search_lyapunov(system, V0, 6, options)
     res = out.result
     assert res.verdict is Verdict.CERTIFIED and check_certificate(res.certificate).valid
-    assert res.certificate.claim.data.V == out.V and out.V.degree() == 4
+    assert res.certificate.claim.data.V == out.V and out.V.degree() == 6
+    area = limit_cycle_area(1.0)
     first_level, first_volume = out.history[0]
+    assert sublevel_area(V0, first_level) < 0.5 * area  # the quadratic V's ellipse covers ~47 % of the basin
+    assert sublevel_area(out.V, float(res.level), points=701) >= 0.95 * area
     best_volume = max(vol for _, vol in out.history)
-    assert best_volume > 1.2 * first_volume  # the quadratic V's ellipse covers ~49 % of the basin, V4 much more
+    assert best_volume > 1.8 * first_volume
     rng = np.random.default_rng(1)
     pts = [rng.uniform(lo, hi, 4000) for lo, hi in out.box]
     assert sublevel_volume(out.V, float(res.level), pts, out.box) > sublevel_volume(V0, first_level, pts, out.box)
