@@ -38,8 +38,7 @@ from fractions import Fraction
 from pathlib import Path
 from typing import Any
 
-import mpmath
-
+from proofs import interval_arith
 from proofs.certificate import Certificate, certificate_from_json
 from proofs.checker import check_certificate
 from proofs.exceptions import CertificateFormatError
@@ -145,19 +144,13 @@ class _Set:
         return dict(zip(s.parameters, s.parameter_box, strict=True))
 
 
-def _iv(q: Fraction):
-    return mpmath.iv.mpf(q.numerator) / q.denominator
-
-
 def _cos_at_most(h: Fraction, bound: Fraction) -> bool:
-    """``cos h <= bound``, proved with interval arithmetic."""
-    with mpmath.workprec(100):
-        return bool(mpmath.iv.cos(_iv(h)).b <= _iv(bound).a)
+    """``cos h <= bound``, proved with outward-rounded interval arithmetic (ends compared exactly)."""
+    return interval_arith.cos(interval_arith.from_rational(h))[1] <= bound
 
 
 def _cos_at_least(h: Fraction, bound: Fraction) -> bool:
-    with mpmath.workprec(100):
-        return bool(mpmath.iv.cos(_iv(h)).a >= _iv(bound).b)
+    return interval_arith.cos(interval_arith.from_rational(h))[0] >= bound
 
 
 def _output_half_width(cert: Certificate) -> Fraction | None:
