@@ -78,6 +78,9 @@ class RoaOptions:
     escalate_gap: float = 1e-2
     max_multiplier_degree: int = 8
     escalation_budget: float = 120.0
+    # scale: when the level SDP itself fails (time limit, numerical trouble) and nothing is certified, search
+    # again with diagonally dominant Gram matrices (DSOS, linear programs); the exact check is the same
+    dsos_fallback: bool = True
 
 
 @dataclass(frozen=True)
@@ -228,6 +231,15 @@ def largest_roa_level(system: SystemSpec, V: Polynomial, options: RoaOptions = R
         decide whether to raise the multiplier degree (:func:`escalate_roa_level`).
     """
     first = _largest_roa_level_fixed(system, V, options, upper_bound)
+    # an infeasible SDP stays infeasible in the smaller DD cone: only solver trouble (limits, numerics) falls back
+    trouble = first.sdp_level is None and not any("infeasible" in s.lower() for s in first.solver_statuses[:1])
+    if (first.verdict is not Verdict.CERTIFIED and trouble and options.dsos_fallback
+            and options.sos.gram_cone == "psd"):
+        dd = _largest_roa_level_fixed(system, V, replace(options, sos=replace(options.sos, gram_cone="dd")),
+                                      upper_bound)
+        if dd.verdict is Verdict.CERTIFIED:
+            first = replace(dd, notes=dd.notes | {"dsos_fallback": f"the SOS level program failed "
+                                                                   f"({first.reason}); DSOS certified"})
     if upper_bound is None:
         return first
     return escalate_roa_level(system, V, options, upper_bound, first)
@@ -360,7 +372,7 @@ def reductions_used(res: CertificationResult, sos: SosOptions) -> dict[str, obje
     return {"newton_polytope": sos.newton_reduction, "low_degree_multipliers": sos.low_degree_multipliers,
             "sign_symmetries": max((int(s.get("sign_symmetries", 0)) for s in sizes), default=0),
             "gram_blocks": len(grams), "largest_gram_block": max(grams, default=0),
-            "programs": len(sizes) + 1, "single_program": sos.single_program}
+            "programs": len(sizes) + 1, "single_program": sos.single_program, "gram_cone": sos.gram_cone}
 
 
 @dataclass(frozen=True)

@@ -47,6 +47,53 @@ def test_eight_state_chain_certified_near_one_with_block_grams():
     assert len(sigma0.basis) > 8 and len(sigma0.gram) == len(sigma0.basis)
 
 
+def test_eight_state_chain_by_dsos_is_checked_like_sos():
+    # DSOS (diagonally dominant Gram matrices, linear programs) is the scale fallback; the rounded matrices
+    # go through the same exact PSD check
+    from dataclasses import replace
+
+    from bench_roa import coupled_chain
+
+    from verify.roa import RoaOptions
+
+    system, V = coupled_chain(8)
+    options = RoaOptions()
+    res = largest_roa_level(system, V, replace(options, sos=replace(options.sos, gram_cone="dd")))
+    assert res.verdict is Verdict.CERTIFIED, res.reason
+    assert 0.99 <= float(res.level) < 1.0
+    assert check_certificate(res.certificate).valid
+    assert res.notes["reductions"]["gram_cone"] == "dd"
+
+
+def test_dsos_fallback_when_the_sdp_fails(monkeypatch):
+    """Every SDP 'hits its time limit' (a fake backend); the roa search falls back to DSOS, whose LPs solve, and
+    the result is still decided by the exact checker."""
+    from bench_roa import coupled_chain
+
+    import verify.solvers as solvers
+    from verify.solvers import BackendResult, SolverOptions, SolveStatus
+
+    real = solvers.clarabel_backend.solve
+
+    def no_sdp(problem, options):
+        if any(v.attributes.get("PSD") for v in problem.variables()):
+            return BackendResult(options.solver, "fake", SolveStatus.TIME_LIMIT, "MaxTime", 0.0)
+        return real(problem, options)
+
+    monkeypatch.setattr(solvers.clarabel_backend, "solve", no_sdp)
+    from verify.roa import RoaOptions
+
+    system, V = coupled_chain(6)
+    options = RoaOptions(solver=SolverOptions(retry_other=False))
+    res = largest_roa_level(system, V, options)
+    assert res.verdict is Verdict.CERTIFIED and 0.99 <= float(res.level) < 1.0
+    assert check_certificate(res.certificate).valid
+    assert res.notes["reductions"]["gram_cone"] == "dd" and "MaxTime" in res.notes["dsos_fallback"]
+    no_fallback = largest_roa_level(system, V, RoaOptions(solver=SolverOptions(retry_other=False),
+                                                          dsos_fallback=False))
+    assert no_fallback.verdict is Verdict.INCONCLUSIVE and no_fallback.certificate is None
+
+
 @pytest.mark.parametrize("expr, word", [("exp(x2)", "exp(x2)"), ("abs(x2)", "Abs(x2)"), ("x2^(1/2)", "sqrt(x2)")])
 def test_out_of_scope_is_one_line_in_our_words(expr, word):
     with pytest.raises(SystemFileError) as info:

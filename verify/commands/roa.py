@@ -177,7 +177,8 @@ def run(args: argparse.Namespace) -> int:
           + (f"; {summary['reason']}" if summary["reason"] else ""))
     red = summary.get("reductions")
     if red:
-        print(f"  SOS: {'Newton-polytope bases' if red['newton_polytope'] else 'full bases'}, "
+        cone = "DSOS (diagonally dominant Gram matrices, LPs), " if red.get("gram_cone") == "dd" else ""
+        print(f"  SOS: {cone}{'Newton-polytope bases' if red['newton_polytope'] else 'full bases'}, "
               f"{red['sign_symmetries']} sign symmetries, {red['gram_blocks']} Gram blocks (largest "
               f"{red['largest_gram_block']}), {red['programs']} SDPs in the certified attempt")
     for note in summary.get("assumptions", []):

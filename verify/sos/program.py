@@ -68,6 +68,9 @@ class SosOptions:
     cap_low_degree: bool = False
     sign_symmetry: bool = False  # block-diagonal Gram matrices by parity character (verify.sos.symmetry)
     single_program: bool = False  # strict obligations: one SDP (epsilon tied to the margin) instead of two
+    # "psd" (SOS: SDPs) or "dd" (DSOS: diagonally dominant Gram matrices, linear programs; the rounded
+    # matrices go to the same exact PSD check)
+    gram_cone: str = "psd"
 
 
 @dataclass(frozen=True)
@@ -209,7 +212,7 @@ def solve_psatz(data: PsatzData, objective: str, solver: SolverOptions, options:
         return split_by_character(basis, symmetries) if symmetries and basis else [basis]
 
     v = data.variables
-    prog = SosProgram(v)
+    prog = SosProgram(v, options.gram_cone)
     tau = prog.new_scalar() if objective in ("margin", "margin_epsilon") else None
     gamma = prog.new_scalar() if objective == "level" else None
     eps_var = prog.new_scalar() if objective == "epsilon" else None

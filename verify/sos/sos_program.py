@@ -155,9 +155,16 @@ class SosProgram:
     ----------
     variables : tuple of str
         The indeterminates of every polynomial of the program.
+    gram_cone : {"psd", "dd"}
+        Cone of every Gram matrix: positive semidefinite (an SDP), or diagonally dominant,
+        :math:`Q_{ii} \\ge \\sum_{j \\ne i} |Q_{ij}|` (DSOS: a linear program, a subset of the PSD cone, so
+        whatever it finds the exact PSD check accepts as well).
     """
 
-    def __init__(self, variables: tuple[str, ...]) -> None:
+    def __init__(self, variables: tuple[str, ...], gram_cone: str = "psd") -> None:
+        if gram_cone not in ("psd", "dd"):
+            raise ValueError("gram_cone: expected 'psd' or 'dd'")
+        self.gram_cone = gram_cone
         self.variables = tuple(variables)
         self._columns = 0
         self._psd_blocks: list[tuple[int, int, str]] = []  # (first column, size, name): vec(Q), column-major
@@ -260,7 +267,12 @@ class SosProgram:
         for first, n, name in sorted(self._psd_blocks):
             if first > at:
                 segments.append(cp.Variable(first - at))
-            q = cp.Variable((n, n), PSD=True, name=f"Q_{name}") if name else cp.Variable((n, n), PSD=True)
+            label = {"name": f"Q_{name}"} if name else {}
+            if self.gram_cone == "dd":
+                q = cp.Variable((n, n), symmetric=True, **label)
+                cons.append(cp.sum(cp.abs(q), axis=1) <= 2 * cp.diag(q))  # |Q_ii| counted once: Q_ii >= sum |Q_ij|
+            else:
+                q = cp.Variable((n, n), PSD=True, **label)
             grams.append(q)
             segments.append(cp.vec(q, order="F"))
             at = first + n * n

@@ -204,3 +204,29 @@ def test_sos_program_shared_coefficients_linear_equalities_and_gram_read_back():
     assert np.linalg.eigvalsh(q).min() > -1e-7
     assert all(r.denominator <= 2**10 for r in out.dyadic(cols, 10))
     assert prog.new_gram(()) == (AffinePolynomial(v), -1)  # an empty basis is the zero polynomial
+
+
+def test_dd_gram_cone_is_a_strict_subset_of_psd():
+    """t x^2 + 4xy + y^2 over (x, y): PSD iff t >= 4; diagonally dominant needs 1 >= 2, so DSOS is infeasible --
+    the cone is really applied; (x + y)^2 is DD already."""
+    from verify.sos.sos_program import SosProgram
+
+    v = ("x", "y")
+    x, y = Polynomial.variable(v, "x"), Polynomial.variable(v, "y")
+    outs = {}
+    for cone in ("psd", "dd"):
+        prog = SosProgram(v, cone)
+        t, cols = prog.new_free([x * x])
+        prog.add_sos(t + x * y * 4 + y * y, [(1, 0), (0, 1)])
+        prog.set_objective({cols[0]: 1.0}, "minimize")
+        outs[cone] = prog.solve()
+    assert outs["psd"].objective == pytest.approx(4.0, abs=1e-5)
+    assert outs["dd"].values is None
+    prog = SosProgram(v, "dd")  # (x + y)^2 + t x^2: DD at t = 0 already
+    t, cols = prog.new_free([x * x])
+    prog.add_sos(t + (x + y) * (x + y), [(1, 0), (0, 1)])
+    prog.add_bounds(cols[0], lower=0.0)
+    prog.set_objective({cols[0]: 1.0}, "minimize")
+    assert prog.solve().objective == pytest.approx(0.0, abs=1e-6)
+    with pytest.raises(ValueError, match="gram_cone"):
+        SosProgram(v, "sdd")
