@@ -57,9 +57,12 @@ def _float_near(q: Fraction) -> float:
 def from_rational(q: Fraction) -> Interval:
     """The tightest float interval around the rational ``q`` (a point when ``q`` is a float)."""
     f = _float_near(q)
-    if math.isfinite(f) and Fraction(f) == q:
+    if not math.isfinite(f):  # beyond the largest float: (max, inf) or (-inf, -max)
+        return (_down(f), _up(f))
+    exact = Fraction(f)
+    if exact == q:
         return (f, f)
-    return (_down(f), _up(f))
+    return (f, _up(f)) if exact < q else (_down(f), f)
 
 
 def hull(lo: Fraction, hi: Fraction) -> Interval:

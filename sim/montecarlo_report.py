@@ -9,8 +9,9 @@ order) into a :class:`ControllerReport`:
 * the empirical region-of-attraction volume (inside the outer box) against the region's volume,
 * the EKF success rate and estimation-error statistics,
 * with a sampled-loop claim (:mod:`sim.robust_check`), the EKF runs against it: how many were checked, how many
-  violated its assumptions (by reason), the **robust soundness alarms** (checked runs that left the certified
-  domain or missed the robust goal) and the estimation errors observed along the checked runs.
+  violated its assumptions (by reason), the **robust soundness alarms** (a step inside the assumptions that left
+  the certified domain or the robust goal, in any run), the checked runs not yet in the robust goal at the end
+  (counted: no reach time is certified) and the estimation errors observed along the checked runs.
 """
 
 from __future__ import annotations
@@ -174,15 +175,19 @@ def _robust(formation: Formation, payload: ChunkPayload, controller_index: int, 
                                           map(float, res.states[k]), strict=True)),
                 "k0_s": float(x.k0[k] * x.dt),
                 "state_at_k0": [float(s) for s in x.state_k0[k]],
+                "alarm_t_s": float(x.alarm_step[k] * x.dt),
+                "state_at_alarm": [float(s) for s in x.state_at_alarm[k]],
                 "final_state": [float(s) for s in res.simulation.final_ekf[k]]
                 if res.simulation.final_ekf is not None else None,
-                "left_domain": bool(x.left_domain[k]), "missed_goal": bool(x.missed_goal[k]),
+                "left_domain": bool(x.left_domain[k]), "left_goal": bool(x.left_goal[k]),
+                "missed_goal": bool(x.missed_goal[k]),
                 "observed_errors": dict(zip(ERROR_NAMES, map(float, x.observed[k]), strict=True)),
                 "reference": res.profiles[int(res.group[k])], "duration": opts.duration})
     summary = {"claim": claim.to_json(), "ekf_runs": int(valid.sum()), "checked": int(checked.sum()),
                "assumption_violations": int(violated.sum()),
                "violations_by_reason": {k: v for k, v in by_reason.items() if v},
                "alarms": count, "warmup_s": opts.robust_warmup,
+               "checked_not_in_goal_at_end": int((np.concatenate([x.missed_goal for x in rr]) & checked).sum()),
                "k0_s_max": float(np.max(k0_checked)) if len(k0_checked) else None,
                "observed_errors_max": seen}
     return summary, alarms, count

@@ -11,21 +11,27 @@ invariant.* The claim is time-invariant, so it applies from any sample on.
 A :class:`RobustClaim` is that certificate as data (this floor never imports the search it cross-checks). The
 :class:`RobustRecorder` evaluates, at every sample of the EKF copies of a chunk, each assumption (the EKF's
 estimates against the true relative state, the leader's applied inputs, the reference's change since the last
-sample) and whether the true state lies in :math:`D` and in :math:`G`. The claim is then applied from
-:math:`k_0`, the first sample after which *every* assumption holds to the end of the run: the EKF starts from a
-prior (relative heading 0 whatever the truth), so no run satisfies the bounds from its first sample, and a
-claim applied at :math:`k_0` is the same claim (time invariance). Each run is one of
+sample) and whether the true state lies in :math:`D` and in :math:`G`.
 
-* an **assumption violation** (counted with its reason, never an alarm): the simulated period is not the
-  certificate's; or :math:`k_0` is later than the warm-up allowance (``MonteCarloOptions.robust_warmup``; the
-  reason is the assumption broken last: an estimation error, the leader's inputs, the reference's change, a
-  non-finite state); or the true state at :math:`k_0` is outside :math:`D` (``initial region``);
-* **checked**: the assumptions hold from :math:`k_0` and the state is in :math:`D` there. A checked run that
-  leaves :math:`D` after :math:`k_0`, or lies outside :math:`G` at a sample of the settle window (the last
-  ``settle_window`` seconds), is a **soundness alarm**.
+**Alarms are decided step by step.** The certificate's invariance claims are one-period claims: a state in
+:math:`D` (or in :math:`G`) at sample :math:`k`, with the assumptions holding at :math:`k` and the reference's
+change from :math:`k` to :math:`k+1` inside its bound, is in :math:`D` (or :math:`G`) at :math:`k+1`. Every such
+step of every run is checked, whatever happens before or after it (a run that leaves :math:`D` while the
+assumptions hold and breaks one later is an alarm, not a violation). A **soundness alarm** is a step that
+leaves :math:`D` or :math:`G` under the assumptions. Reaching :math:`G` is not an alarm condition: the goal is
+entered exponentially and the certificate bounds no reach time, so a run that has not reached :math:`G` by the
+settle window (the last ``settle_window`` seconds) is counted (``missed_goal``), not alarmed.
+
+**Statistics.** :math:`k_0` is the first sample after which *every* assumption holds to the end of the run (the
+EKF starts from a prior, relative heading 0 whatever the truth, so no run satisfies the bounds from its first
+sample). A run is **checked** when :math:`k_0` is within the warm-up allowance
+(``MonteCarloOptions.robust_warmup``) and the state is in :math:`D` there; otherwise it is an **assumption
+violation**, counted with its reason (the assumption broken last: an estimation error, the leader's inputs,
+the reference's change, a non-finite state; or ``initial region``; or a simulated period that is not the
+certificate's, in which case no step is checked either).
 
 The reference's change is checked at the samples (its value at one sample against the previous one); a jump
-of a piecewise-constant reference profile therefore counts, and the run is checked from after its last jump.
+of a piecewise-constant reference profile therefore excludes the step across it.
 """
 
 from __future__ import annotations
@@ -113,8 +119,14 @@ class RobustRuns:
         Index into :data:`REASONS` of why a run is not checked (0 for a checked run).
     k0 : ndarray of int
         The sample from which every assumption holds (``n_steps + 1``: never).
-    left_domain, missed_goal : ndarray of bool
-        A checked run left the domain after ``k0`` / was outside the robust goal in the settle window.
+    left_domain, left_goal : ndarray of bool
+        Some step of the run inside the assumptions left the domain / the robust goal (an alarm).
+    alarm_step : ndarray of int
+        The first such step's sample (-1: none).
+    state_at_alarm : ndarray, shape (n, 3)
+        The true relative state at that sample (NaN without an alarm).
+    missed_goal : ndarray of bool
+        A checked run was outside the robust goal somewhere in the settle window (counted, not an alarm).
     state_k0 : ndarray, shape (n, 3)
         The true relative state at ``k0`` (NaN when ``k0`` is past the end).
     observed : ndarray, shape (n, 5)
@@ -127,6 +139,9 @@ class RobustRuns:
     reason: np.ndarray
     k0: np.ndarray
     left_domain: np.ndarray
+    left_goal: np.ndarray
+    alarm_step: np.ndarray
+    state_at_alarm: np.ndarray
     missed_goal: np.ndarray
     state_k0: np.ndarray
     observed: np.ndarray
@@ -134,8 +149,8 @@ class RobustRuns:
 
     @property
     def alarm(self) -> np.ndarray:
-        """Checked runs that left the domain or missed the robust goal."""
-        return self.checked & (self.left_domain | self.missed_goal)
+        """Runs with a step inside the assumptions that left the certified domain or the robust goal."""
+        return self.left_domain | self.left_goal
 
 
 class RobustRecorder:
@@ -169,6 +184,8 @@ class RobustRecorder:
         self.angular = list(angular)
         k = n_steps + 1
         self.fail = np.zeros((k, n), dtype=np.int8)  # REASONS code of the sample's first broken assumption
+        self.jumped = np.zeros((k, n), dtype=bool)  # the reference's change from the previous sample is too large
+        self.finite = np.ones((k, n), dtype=bool)
         self.in_domain = np.zeros((k, n), dtype=bool)
         self.in_goal = np.zeros((k, n), dtype=bool)
         self.states = np.full((k, n, 3), np.nan, dtype=np.float32)
@@ -199,11 +216,14 @@ class RobustRecorder:
             dv, dw = c.reference_change
             jump = ~((np.abs(vi - self.prev[0]) <= dv + _TOL) & (np.abs(wi - self.prev[1]) <= dw + _TOL))
             fail[(fail == 0) & jump] = _CHANGE
+            self.jumped[k] = jump
         x = state.copy()
         for a, is_angle in enumerate(self.angular):
             if is_angle:
                 x[:, a] = self.center[a] + wrap_angle(x[:, a] - self.center[a])
-        fail[~np.isfinite(x).all(axis=1) | ~np.isfinite(p).all(axis=(1, 2))] = _NONFINITE
+        finite = np.isfinite(x).all(axis=1) & np.isfinite(p).all(axis=(1, 2))
+        fail[~finite] = _NONFINITE
+        self.finite[k] = finite
         self.prev = (vi.copy(), wi.copy())
         self.fail[k], self.errors[k], self.states[k] = fail, err, x
         self.in_domain[k], self.in_goal[k] = c.domain.contains(x), c.goal.contains(x)
@@ -231,7 +251,15 @@ class RobustRecorder:
         checked = reason == 0
         steps = np.arange(K)[:, None]
         after = steps >= k0[None, :]
-        left = checked & (after & ~self.in_domain).any(axis=0)
+        # one step k -> k+1 inside the assumptions: they hold at k, the reference's change to k+1 is in bound
+        holds = (self.fail[:-1] == 0) & ~self.jumped[1:] & self.finite[1:]
+        if abs(dt - self.claim.period) > 1e-9 * self.claim.period:
+            holds[:] = False  # the certificate is about another loop
+        out_d = holds & self.in_domain[:-1] & ~self.in_domain[1:]
+        out_g = holds & self.in_goal[:-1] & ~self.in_goal[1:]
+        left, left_goal = out_d.any(axis=0), out_g.any(axis=0)
+        first = np.argmax(out_d | out_g, axis=0)
+        alarm_step = np.where(left | left_goal, first, -1)
         missed = checked & ~self.in_goal[window_start:].all(axis=0)
         state_k0 = np.full((n, 3), np.nan)
         observed = np.full((n, 5), np.nan)
@@ -240,4 +268,8 @@ class RobustRecorder:
         state_k0[rc] = self.states[k0[rc], rc]
         masked = np.where(after[:, :, None], self.errors, 0.0)
         observed[rc] = masked.max(axis=0)[rc]
-        return RobustRuns(checked, reason, k0, left, missed, state_k0, observed, dt)
+        state_alarm = np.full((n, 3), np.nan)
+        hit = np.flatnonzero(alarm_step >= 0)
+        state_alarm[hit] = self.states[alarm_step[hit], hit]
+        return RobustRuns(checked, reason, k0, left, left_goal, alarm_step, state_alarm, missed, state_k0, observed,
+                          dt)

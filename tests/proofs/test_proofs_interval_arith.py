@@ -71,6 +71,8 @@ def test_random_expressions_are_enclosed_and_as_tight_as_mpmath():
         e = _random_expr(rng, rng.randint(1, 4))
         w = Fraction(rng.choice([0, 1, 5, 50, 300]), 100)
         cx, cy = Fraction(rng.randint(-300, 300), 100), Fraction(rng.randint(-300, 300), 100)
+        scale = rng.choice([1, 1, 1, Fraction(1, 10**150), 10**60, Fraction(1, 2**1070)])  # tiny, huge, subnormal
+        w, cx, cy = w * scale, cx * scale, cy * scale
         box = {"x": (cx - w, cx + w), "y": (cy - w / 2, cy + w / 2)}
         try:
             got = interval_eval(e, box)
@@ -119,8 +121,11 @@ def test_even_powers_keep_their_sign_and_nan_widens():
     assert ia.mul((0.0, 0.0), (math.inf, math.inf)) == ia.WHOLE
     third = ia.from_rational(Fraction(1, 3))
     assert third[0] < Fraction(1, 3) < third[1] and ia.from_rational(Fraction(1, 4)) == (0.25, 0.25)
-    huge = ia.from_rational(Fraction(10**400))
-    assert huge[1] == math.inf
+    huge, negative = ia.from_rational(Fraction(10**400)), ia.from_rational(Fraction(-(10**400)))
+    assert huge[1] == math.inf and huge[0] > 1e308 and negative[0] == -math.inf and negative[1] < -1e308
+    for q in (Fraction(1, 3), Fraction(-2, 3), Fraction(10**30 + 1, 7), Fraction(1, 10**320)):  # one ulp wide
+        lo, hi = ia.from_rational(q)
+        assert lo < q < hi and hi == math.nextafter(lo, math.inf)
 
 
 def test_rational_bounds_are_compared_exactly():

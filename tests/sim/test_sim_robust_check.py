@@ -45,6 +45,35 @@ def test_k0_reasons_and_alarms_from_recorded_samples():
     assert not frozen.checked[0] and REASONS[frozen.reason[0]] == "non_finite"
 
 
+
+def test_every_step_inside_the_assumptions_is_checked_even_before_a_later_violation():
+    """The invariance claims are one-period claims: a step from D under the assumptions must end in D, whatever
+    the run does later (a violation after the exit does not excuse it); steps across a broken assumption or a
+    reference jump are not covered; not having reached the goal by the end is counted, never an alarm."""
+    rec = _recorder(6, 12)
+    rec.fail[:] = 0
+    rec.in_domain[:], rec.in_goal[:] = True, False
+    rec.states[:] = np.array([1.0, 1.55, 0.0])
+    rec.in_domain[6:, 0] = False  # 0: leaves D at 6 under the assumptions, and the EKF is off only later: alarm
+    rec.fail[9:, 0] = REASONS.index("range_error")
+    rec.in_domain[6:, 1] = False  # 1: leaves D at 6, but the heading estimate was off at 5: not covered
+    rec.fail[5, 1] = REASONS.index("heading_error")
+    rec.in_domain[6:, 2] = False  # 2: leaves D across a reference jump (5 -> 6): not covered
+    rec.jumped[6, 2] = True
+    rec.fail[6, 2] = REASONS.index("reference_change")
+    rec.in_goal[4:8, 3] = True  # 3: in the robust goal at 4..7, out at 8 under the assumptions: alarm
+    rec.in_goal[3:, 4] = True  # 4: enters the goal and stays: no alarm; 5: never reaches it: counted, no alarm
+    runs = rec.finish(0.01, warmup_steps=5, window_start=10, nonfinite=np.zeros(6, dtype=bool))
+    assert list(runs.alarm) == [True, False, False, True, False, False]
+    assert runs.left_domain[0] and not runs.left_goal[0] and runs.alarm_step[0] == 5
+    assert runs.left_goal[3] and not runs.left_domain[3] and runs.alarm_step[3] == 7
+    assert not runs.checked[0] and REASONS[runs.reason[0]] == "range_error"  # a violation in the statistics ...
+    assert list(runs.alarm_step[[1, 2, 4, 5]]) == [-1, -1, -1, -1]
+    assert runs.checked[5] and runs.missed_goal[5] and runs.checked[4] and not runs.missed_goal[4]
+    # ... and the same run simulated at another period is not about this certificate at all
+    other = rec.finish(0.02, warmup_steps=5, window_start=10, nonfinite=np.zeros(6, dtype=bool))
+    assert not other.alarm.any()
+
 def test_observe_measures_the_estimates_against_the_truth_and_the_leader_inputs():
     rec = _recorder(2, 3)
     leader = np.array([0.0, 0.0, 0.0])

@@ -174,8 +174,9 @@ def _run(args, formation, start, progress, certified_mode: bool, duration: float
             print(f"  {line}")
         for a in r.robust_alarms[:10]:
             print(f"  SOUNDNESS ALARM (EKF loop vs sampled-loop certificate): seed {a['seed']} chunk {a['chunk']} "
-                  f"index {a['index_in_chunk']} from t = {a['k0_s']:.3g} s at state {_state(a['state_at_k0'])} "
-                  f"(left domain: {a['left_domain']}, missed robust goal: {a['missed_goal']})")
+                  f"index {a['index_in_chunk']}: the step from t = {a['alarm_t_s']:.3g} s at state "
+                  f"{_state(a['state_at_alarm'])} left the {'domain' if a['left_domain'] else 'robust goal'} "
+                  f"with every assumption holding")
     _summary(result)
     if args.json:
         data = result.to_json()
@@ -206,10 +207,12 @@ def _robust_lines(robust: dict) -> list[str]:
     c = robust["claim"]
     return [f"EKF vs sampled-loop certificate (T = {c['sample_period_s'] * 1e3:.3g} ms): {robust['checked']} of "
             f"{robust['ekf_runs']} EKF runs checked, {robust['assumption_violations']} assumption violations "
-            f"({reasons}), {robust['alarms']} alarms",
+            f"({reasons}), {robust['alarms']} alarms (a step inside the assumptions leaving the domain or the "
+            f"robust goal, any run); {robust.get('checked_not_in_goal_at_end', 0)} checked runs not in the robust "
+            f"goal at the end (no reach time is certified: counted, not an alarm)",
             f"  bounds: range {c['range_error_m']:.3g} m, bearing {c['bearing_error_deg']:.3g} deg, heading "
             f"{c['heading_error_deg']:.3g} deg, v {c['leader_v_error_m_s']:.3g} m/s, w {c['leader_w_error_rad_s']:.3g} "
-            f"rad/s; assumptions must hold from t <= {robust['warmup_s']:g} s on{obs}"]
+            f"rad/s; a run is checked when they hold from t <= {robust['warmup_s']:g} s on{obs}"]
 
 
 def _summary(result) -> None:

@@ -92,10 +92,11 @@ def test_ekf_runs_inside_the_assumptions_are_checked_without_alarm(fast_loop, re
 
 
 def test_a_shrunk_robust_goal_is_a_soundness_alarm_exit_1(fast_loop, report, tmp_path, capsys):
+    """A report claiming an orientation goal 0.03x the certified one: runs cross that thin slab while they
+    converge to their true ultimate band and leave it again, under the assumptions: alarms (left the goal)."""
     data = json.loads(report.read_text())
     goal = data["controllers"][0]["sampled_loop"]["goal"]
-    for key in goal:
-        goal[key] *= 0.05
+    goal["e_theta_deg"] *= 0.03
     tampered = tmp_path / "tampered.json"
     tampered.write_text(json.dumps(data))
     out = tmp_path / "mc.json"
@@ -106,8 +107,8 @@ def test_a_shrunk_robust_goal_is_a_soundness_alarm_exit_1(fast_loop, report, tmp
     assert "SOUNDNESS ALARM (EKF loop vs sampled-loop certificate)" in text
     row = json.loads(out.read_text())["controllers"][0]
     assert row["robust_alarm_count"] >= 1 and row["alarm_count"] == 0  # the ideal loop's claim is untouched
-    assert row["robust"]["alarms"] == row["robust_alarm_count"] <= row["robust"]["checked"]
-    assert all(a["missed_goal"] or a["left_domain"] for a in row["robust_alarms"])
+    assert row["robust"]["alarms"] == row["robust_alarm_count"] <= row["robust"]["ekf_runs"]  # any run's steps count
+    assert all(a["left_goal"] or a["left_domain"] for a in row["robust_alarms"])
     # the untampered report: the same runs, no alarm, the counts printed per controller
     assert main(["montecarlo", *argv, "--composition", str(report)]) == 0
     text = capsys.readouterr().out
