@@ -6,6 +6,8 @@ BIN    := $(VENV)/bin
 EXAMPLE ?= examples/three_robots.yaml
 CERTIFIED_EXAMPLE ?= examples/three_robots_certified.yaml
 PYTEST_WORKERS ?= 2
+# loadscope: a module's tests share one worker, so a module-scoped fixture (a certification, a check-composition
+# run) is computed once, not once per worker
 
 CHROMIUM ?= /usr/bin/chromium
 
@@ -55,7 +57,7 @@ chromium:
 	fi
 
 test: lint chromium
-	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) -q
+	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist loadscope -q
 
 bench: $(VENV)/.installed-test
 	for b in benchmarks/bench_*.py; do $(BIN)/python $$b || exit 1; done

@@ -5,7 +5,7 @@ One command (from the repository root)::
     .venv/bin/python scripts/regenerate_baselines.py                # every shipped example (~7 min)
     .venv/bin/python scripts/regenerate_baselines.py three_robots   # just one (~1 min)
 
-For each example it runs ``verify check-composition EXAMPLE --no-switched --json ...`` (the same
+For each example it runs ``verify check-composition EXAMPLE --no-switched --no-sampled --json ...`` (the same
 command the regression test runs) and writes ``tests/certificates/<name>.json``: exactly the
 ``certificates`` list of that JSON (id, verdict, margin, required) plus ``"tolerance"`` and a
 ``"comment"`` saying how to regenerate. Regenerate only after a deliberate change that moves a
@@ -41,8 +41,8 @@ def verify_executable() -> list[str]:
 def composition_json(config: Path) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "composition.json"
-        proc = subprocess.run([*verify_executable(), "check-composition", str(config), "--no-switched", "--quiet",
-                               "--json", str(out)], cwd=ROOT, capture_output=True, text=True)
+        proc = subprocess.run([*verify_executable(), "check-composition", str(config), "--no-switched", "--no-sampled",
+                               "--quiet", "--json", str(out)], cwd=ROOT, capture_output=True, text=True)
         if proc.returncode not in (0, 1) or not out.exists():
             raise SystemExit(f"check-composition {config} failed (exit {proc.returncode}):\n{proc.stderr}")
         return json.loads(out.read_text())

@@ -4,7 +4,11 @@ For each example with a baseline in ``tests/certificates/`` (regenerate with
 ``.venv/bin/python scripts/regenerate_baselines.py``) this runs, exactly as CI would::
 
     verify check-composition examples/EXAMPLE.yaml --expect tests/certificates/EXAMPLE.json \\
-        --no-switched --certificates DIR
+        --no-switched --no-sampled --certificates DIR
+
+(the baselines hold the idealised loop's certificates; the switched analysis and the sampled-loop
+certificates are tested by ``test_check_composition.py``, ``formation/test_switched.py`` and
+``formation/test_sampled.py``)
 
 and fails naming every certificate that was CERTIFIED in the baseline and is not now, or whose
 margin shrank by more than the baseline's tolerance (the CLI prints one ``LOST`` line per such
@@ -54,7 +58,7 @@ def _verify() -> list[str]:
 def _check_composition(config: Path, baseline: Path, workdir: Path) -> dict:
     certs, out = workdir / "certificates", workdir / "composition.json"
     cmd = [*_verify(), "check-composition", str(config), "--expect", str(baseline), "--no-switched",
-           "--certificates", str(certs), "--json", str(out), "--quiet"]
+           "--no-sampled", "--certificates", str(certs), "--json", str(out), "--quiet"]
     proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=TIMEOUT)
     return {"cmd": " ".join(cmd), "rc": proc.returncode, "stdout": proc.stdout, "stderr": proc.stderr,
             "json": json.loads(out.read_text()) if out.exists() else None,
