@@ -17,6 +17,7 @@ compared with the rational bounds exactly. Supported: rationals, + - * /, intege
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -34,11 +35,23 @@ from proofs.expr import ExpressionError, parse_expression
 from proofs.polynomial import format_rational, parse_rational
 
 __all__ = ["interval_eval", "Constraint", "SplitNode", "IntervalInclusionData", "IntervalInclusionClaim",
-           "leaf_violation", "point_violation", "PRECISION_BITS"]
+           "leaf_violation", "point_violation", "PRECISION_BITS", "iv_precision"]
 
 #: binary64 ends (the arithmetic of :mod:`proofs.interval_arith`); kept as a name for the JSON readers
 PRECISION_BITS = 53
 iv = mpmath.iv
+
+
+@contextlib.contextmanager
+def iv_precision(bits: int):
+    """``mpmath.iv`` at ``bits`` for the block, restored after (``mpmath.workprec`` does not reach ``iv``,
+    and other code in the process may have moved ``iv.prec``: a check must not depend on what ran before)."""
+    old = iv.prec
+    iv.prec = bits
+    try:
+        yield
+    finally:
+        iv.prec = old
 
 
 def _box(box: Mapping[str, tuple[Fraction, Fraction]]) -> dict[str, ia.Interval]:

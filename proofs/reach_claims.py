@@ -65,7 +65,7 @@ import mpmath
 
 from proofs.claims import ClaimKind, register_claim_kind
 from proofs.exceptions import CertificateFormatError, ClaimError
-from proofs.interval import PRECISION_BITS, SplitNode, split_tree_from_json, split_tree_to_json
+from proofs.interval import PRECISION_BITS, SplitNode, iv_precision, split_tree_from_json, split_tree_to_json
 from proofs.polynomial import format_rational, parse_rational
 
 __all__ = ["NavReachData", "NavReachClaim", "NavEscapeWitness", "check_nav_escape", "nav_obligation_boxes",
@@ -135,7 +135,7 @@ def _band_ends(data: NavReachData):
 
 def nav_obligation_boxes(data: NavReachData) -> dict[str, dict[str, tuple]]:
     """Root box of each obligation: variable -> (lower, upper) as mpmath intervals (pi enclosed outward)."""
-    with mpmath.workprec(PRECISION_BITS):
+    with iv_precision(PRECISION_BITS):
         zero = iv.mpf(0)
         u_hi = 1 / _q(data.radius)
         out: dict[str, dict[str, tuple]] = {"distance": {"b": (zero, _q(data.level))}}
@@ -171,7 +171,7 @@ def _bound(data: NavReachData, name: str):
 
 def nav_leaf_violation(data: NavReachData, name: str, box: Mapping[str, tuple]) -> str | None:
     """None when interval evaluation proves the obligation on ``box``; else why not."""
-    with mpmath.workprec(PRECISION_BITS):
+    with iv_precision(PRECISION_BITS):
         value, bound = _value(data, name, box), _bound(data, name)
         if value.b <= bound.a:
             return None
@@ -181,7 +181,7 @@ def nav_leaf_violation(data: NavReachData, name: str, box: Mapping[str, tuple]) 
 
 def reach_time_bound(data: NavReachData):
     """Intervals of :math:`T_A + \\max(0, R_{max} + G - r)/c_B` (``time`` must exceed its upper end) and :math:`T_A`."""
-    with mpmath.workprec(PRECISION_BITS):
+    with iv_precision(PRECISION_BITS):
         t_a, growth = iv.mpf(0), iv.mpf(0)
         for (lo, hi), c, a in zip(_band_ends(data), data.bearing_rates, data.growths, strict=True):
             dt = (hi - lo) / _q(c)
@@ -273,7 +273,7 @@ class NavReachClaim(ClaimKind):
         return ()  # decided in preconditions by interval arithmetic; there are no SOS identities
 
     def preconditions(self, system, data):
-        with mpmath.workprec(PRECISION_BITS):
+        with iv_precision(PRECISION_BITS):
             top = iv.pi - _q(data.spread) / 2
             # the spread bound is an angle subtended by a segment shorter than every side: below 60 degrees
             if not _q(data.spread).b < (iv.pi / 3).a:

@@ -63,6 +63,14 @@ def check_witness(witness: Witness, claim: Claim) -> WitnessCheck:
     """Re-check a witness against a ``roa``-type claim (``V`` and dynamics of ``claim``) rigorously."""
     from mpmath import iv
 
+    old = iv.prec  # 200 bits here, restored after: the precision of the process's other checks must not move
+    try:
+        return _check_witness(witness, claim, iv)
+    finally:
+        iv.prec = old
+
+
+def _check_witness(witness: Witness, claim: Claim, iv) -> WitnessCheck:
     system = claim.system
     V = claim.data.V
     vdot = V.lie_derivative(system.dynamics, system.states)
