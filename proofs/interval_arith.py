@@ -30,7 +30,7 @@ from fractions import Fraction
 
 from flint import arb
 
-__all__ = ["Interval", "point", "from_rational", "hull", "add", "mul", "inverse", "sqrt", "power", "sin", "cos",
+__all__ = ["Interval", "from_rational", "hull", "add", "mul", "inverse", "sqrt", "power", "sin", "cos",
            "PI", "WHOLE"]
 
 Interval = tuple[float, float]
@@ -68,10 +68,6 @@ def from_rational(q: Fraction) -> Interval:
 def hull(lo: Fraction, hi: Fraction) -> Interval:
     """A float interval containing the rational interval ``[lo, hi]``."""
     return (from_rational(lo)[0], from_rational(hi)[1])
-
-
-def point(x: float) -> Interval:
-    return (x, x)
 
 
 def _checked(lo: float, hi: float) -> Interval:
