@@ -62,7 +62,9 @@ class RoaOptions:
         The strictness margin of the decrease identity, relative to the level.
     """
 
-    solver: SolverOptions = SolverOptions()
+    # Clarabel given the conic data directly (no cvxpy import or canonicalisation: issue 13's start-up and per-SDP
+    # time); SCS and DSOS programs still go through cvxpy
+    solver: SolverOptions = SolverOptions(interface="direct")
     # a degree-2 multiplier of Vdot (with the power k of m raised to match) is tight on all test problems;
     # degree 0 is cheaper but can lose several per cent (e.g. 0.739 instead of 0.786 on a 3-state system)
     sos: SosOptions = SosOptions(multiplier_degree=2, single_program=True, sign_symmetry=True,

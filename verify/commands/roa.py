@@ -31,8 +31,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of the falsifier's multi-start (default 0)")
     p.add_argument("--time-limit", type=float, default=60.0, help="seconds per SDP (default 60)")
     p.add_argument("--no-falsify", action="store_true",
-                   help="skip the IPOPT counterexample search (it bounds the true level, so the remaining gap is "
+                   help="skip the counterexample search (it bounds the true level, so the remaining gap is "
                         "then unknown and the multiplier degree is not raised)")
+    p.add_argument("--ipopt", action="store_true",
+                   help="always run the IPOPT counterexample search too (by default it runs only when the sampled "
+                        "rays leave the level more than 1%% below their bound, nothing is certified, or a given "
+                        "level is not certified and the rays found no counterexample)")
     p.add_argument("--budget", type=float, default=120.0, metavar="SECONDS",
                    help="time for raising the multiplier degree while the certified level is more than 1%% below "
                         "the falsifier's bound (default 120)")
@@ -44,15 +48,29 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: float = 60.0,
                falsify: bool = True, certificate_path: str | None = None, budget: float = 120.0,
-               search_degree: int | None = None) -> tuple[dict, object]:
-    """Run the search for a loaded system; returns (JSON-able summary, RoaResult-or-CertificationResult)."""
-    from verify.falsify import FalsifyOptions, falsify_roa
-    from verify.roa import RoaOptions, certify_roa_level, escalate_roa_level, largest_roa_level, roa_power
+               search_degree: int | None = None, ipopt: bool = False) -> tuple[dict, object]:
+    """Run the search for a loaded system; returns (JSON-able summary, RoaResult-or-CertificationResult).
+
+    The upper bound on the true level comes first from rays sampled in numpy
+    (:func:`verify.falsify.sampled_roa_bound`, milliseconds); the IPOPT falsifier runs only when that bound
+    leaves the certified level more than ``escalate_gap`` below it, when nothing is certified, when a given
+    level is not certified and the rays found no counterexample, or with ``ipopt``. Either bound is a
+    re-checked witness.
+    """
+    from verify.falsify import FalsifyOptions, SampleOptions, falsify_roa, sampled_roa_bound
+    from verify.roa import (
+        RoaOptions,
+        certify_roa_level,
+        escalate_roa_level,
+        largest_roa_level,
+        relative_gap,
+        roa_power,
+    )
     from verify.solvers import SolverOptions
     from verify.sos.program import SosOptions
 
     start = time.perf_counter()
-    options = RoaOptions(solver=SolverOptions(solver=solver, time_limit=time_limit),
+    options = RoaOptions(solver=SolverOptions(solver=solver, time_limit=time_limit, interface="direct"),
                          sos=SosOptions(multiplier_degree=loaded.multiplier_degree, single_program=True,
                                         sign_symmetry=True, cap_low_degree=True), seed=seed,
                          escalation_budget=budget)
@@ -60,12 +78,31 @@ def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: floa
     fals = None
     falsify_seconds = 0.0
 
+    sources: dict[int, str] = {}  # id of a falsifier result -> what found it
+
     def run_falsifier(v):
         nonlocal falsify_seconds
         t_f = time.perf_counter()
         out = falsify_roa(system, v, FalsifyOptions(seed=seed))
         falsify_seconds += time.perf_counter() - t_f
+        sources[id(out)] = "IPOPT"
         return out
+
+    def run_rays(v, level: float):
+        """The sampled rays; farther out when the default reach found nothing."""
+        nonlocal falsify_seconds
+        t_f = time.perf_counter()
+        out = sampled_roa_bound(system, v, level, SampleOptions(seed=seed))
+        if out.upper_bound is None:
+            out = sampled_roa_bound(system, v, level, SampleOptions(seed=seed, reach=10.0))
+        falsify_seconds += time.perf_counter() - t_f
+        sources[id(out)] = "sampled rays"
+        return out
+
+    def tighter(a, b):
+        if a is None or a.upper_bound is None:
+            return b
+        return b if b is not None and b.upper_bound is not None and b.upper_bound < a.upper_bound else a
 
     summary: dict = {"system": loaded.name, "file": loaded.path, "V": str(V.to_sympy()), "V_source": loaded.V_source,
                      "solver": solver, "seed": seed, "assumptions": list(getattr(loaded, "assumptions", ()))}
@@ -82,9 +119,11 @@ def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: floa
         res = certify_roa_level(system, V, loaded.level, options)
         verdict, level, cert, check = res.verdict, loaded.level, res.certificate, res.check
         statuses, timings, reason = res.solver_statuses, res.timings, res.reason
-        # the falsifier only runs when the exact check fails: it turns INCONCLUSIVE into REFUTED when it can
+        # the falsifiers only run when the exact check fails: they turn INCONCLUSIVE into REFUTED when they can
         if verdict is not Verdict.CERTIFIED and falsify:
-            fals = run_falsifier(V)
+            fals = run_rays(V, float(loaded.level))
+            if ipopt or fals.upper_bound is None or fals.upper_bound > loaded.level:
+                fals = tighter(fals, run_falsifier(V))
         if verdict is not Verdict.CERTIFIED and fals is not None and fals.witness is not None:
             power = roa_power(system, V, options.sos.multiplier_degree)
             claim = res.claim if res.claim is not None else None
@@ -102,7 +141,10 @@ def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: floa
         res = largest_roa_level(system, V, options)
         if falsify:
             # an upper bound on every certifiable level: is anything lost to the relaxation?
-            fals = run_falsifier(V)
+            fals = run_rays(V, float(res.level) if res.level is not None else (res.sdp_level or 1.0))
+            gap = relative_gap(res.level, fals.upper_bound)
+            if ipopt or res.level is None or (gap is not None and gap > options.escalate_gap):
+                fals = tighter(fals, run_falsifier(V))
             if fals.upper_bound is not None:
                 res = escalate_roa_level(system, V, options, fals.upper_bound, res)
         verdict, level, cert, check = res.verdict, res.level, res.certificate, res.check
@@ -121,6 +163,7 @@ def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: floa
         "level": None if level is None else format_rational(level),
         "level_float": None if level is None else float(level),
         "upper_bound": None if fals is None else fals.upper_bound,
+        "upper_bound_source": sources.get(id(fals)) if fals is not None and fals.upper_bound is not None else None,
         "witness": witness_json if witness_json else (None if fals is None or fals.witness is None
                                                       else fals.witness.to_json()),
         "timings": {"build": timings.build, "solve": timings.solve, "check": timings.check,
@@ -160,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
     check_output_file(args.json_out, "--json")  # before the search: a bad path is exit 2, not a late traceback
     check_output_file(args.certificate, "--certificate")
     summary, _ = roa_report(loaded, args.solver, args.seed, args.time_limit, not args.no_falsify,
-                            args.certificate, getattr(args, "budget", 120.0), search)
+                            args.certificate, getattr(args, "budget", 120.0), search, getattr(args, "ipopt", False))
     if args.json_out:
         try:
             with open(args.json_out, "w", encoding="utf-8") as fh:

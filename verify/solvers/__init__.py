@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
-import cvxpy as cp
+from typing import TYPE_CHECKING
 
 from verify.solvers.base import BackendResult, SolverOptions, SolveStatus
+
+if TYPE_CHECKING:  # cvxpy is imported by the backends when a cvxpy problem is solved (start-up time)
+    import cvxpy as cp
 
 __all__ = ["BackendResult", "SolverOptions", "SolveStatus", "solve", "BACKENDS"]
 

@@ -30,6 +30,10 @@ class SolverOptions:
     verbose: bool = False
     tolerance: float = 1e-8
     retry_other: bool = True  # after an INACCURATE status, retry once with the other backend
+    # "cvxpy": the problem goes through cvxpy's reductions; "direct": an SOS program hands its conic data
+    # (zero, nonnegative and PSD-triangle cones) straight to Clarabel (no cvxpy import, no canonicalisation;
+    # the roa search uses it; other programs fall back to cvxpy)
+    interface: str = "cvxpy"
 
 
 @dataclass(frozen=True)

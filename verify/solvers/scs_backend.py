@@ -7,10 +7,12 @@ The one status map below is the only place an SCS status becomes a formcert stat
 from __future__ import annotations
 
 import time
-
-import cvxpy as cp
+from typing import TYPE_CHECKING
 
 from verify.solvers.base import BackendResult, SolverOptions, SolveStatus
+
+if TYPE_CHECKING:
+    import cvxpy as cp
 
 __all__ = ["STATUS_MAP", "solve", "version"]
 
@@ -34,6 +36,7 @@ def version() -> str:
 
 
 def solve(problem: cp.Problem, options: SolverOptions) -> BackendResult:
+    import cvxpy as cp  # here, not at the top: `verify roa` never loads cvxpy unless it solves through it
     from cvxpy.reductions.solvers.conic_solvers.scs_conif import SCS
 
     start = time.perf_counter()

@@ -7,12 +7,11 @@ assembled certificate; any solver trouble or checker rejection gives INCONCLUSIV
 from __future__ import annotations
 
 import platform
+import sys
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
-
-import cvxpy
 
 from proofs.certificate import Certificate, Claim, FreeTerm, Identity, Provenance, SosTerm
 from proofs.checker import CheckResult, check_certificate
@@ -196,8 +195,10 @@ def equilibrium_shift(claim: Claim) -> dict[str, Fraction]:
 def provenance_for(solver: SolverOptions, statuses: tuple[str, ...], timings: Timings, seed: int | None,
                    notes: Mapping[str, object] | None = None) -> Provenance:
     version = clarabel_backend.version() if solver.solver == "clarabel" else scs_backend.version()
-    return Provenance(solver.solver, ",".join(statuses),
-                      {"python": platform.python_version(), "cvxpy": cvxpy.__version__, solver.solver: version},
+    # cvxpy's version when the programs went through it (it is not imported by the direct Clarabel interface)
+    cvxpy = sys.modules.get("cvxpy")
+    versions = {"python": platform.python_version()} | ({"cvxpy": cvxpy.__version__} if cvxpy else {})
+    return Provenance(solver.solver, ",".join(statuses), versions | {solver.solver: version},
                       {"build": round(timings.build, 4), "solve": round(timings.solve, 4),
                        "check": round(timings.check, 4)}, seed, dict(notes or {}))
 

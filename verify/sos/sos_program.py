@@ -16,8 +16,11 @@ with exact :class:`~proofs.polynomial.Polynomial` data. :meth:`SosProgram.add_ps
 
 over the bases of a :class:`~verify.sos.program.BasisChoice` (:func:`~verify.sos.program.choose_bases`).
 :meth:`SosProgram.solve` matches coefficients in one sparse system per constraint and hands one cvxpy
-problem to the solver boundary (:func:`verify.solvers.solve`); the result holds the raw decision values,
-which the caller rounds to rationals (:meth:`SosProgramResult.dyadic`, :meth:`SosProgramResult.coefficients`).
+problem to the solver boundary (:func:`verify.solvers.solve`), or, with ``SolverOptions(interface="direct")``
+and Clarabel, the conic data itself (:func:`verify.solvers.clarabel_backend.solve_conic`: one variable per
+Gram entry of each upper triangle, equalities as the zero cone, each Gram block as a PSD-triangle cone);
+the result holds the raw decision values, which the caller rounds to rationals
+(:meth:`SosProgramResult.dyadic`, :meth:`SosProgramResult.coefficients`).
 
 This is the one builder of the SOS programs: every fixed-V Positivstellensatz program
 (:func:`verify.sos.program.solve_psatz`, whose Gram matrices are rounded into the certificates) and every
@@ -35,12 +38,11 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 
-import cvxpy as cp
 import numpy as np
 import scipy.sparse as sps
 
 from proofs.polynomial import Monomial, Polynomial
-from verify.solvers import BackendResult, SolverOptions, SolveStatus, solve
+from verify.solvers import BackendResult, SolverOptions, SolveStatus, clarabel_backend, solve
 
 __all__ = ["AffinePolynomial", "BasisChoice", "SosProgram", "SosProgramResult"]
 
@@ -256,11 +258,119 @@ class SosProgram:
         self._objective, self._sense = dict(weights), sense
 
     # ------------------------------------------------------------------ solve
+    def _rows(self):
+        """Equalities (every coefficient of every SOS constraint, then the linear ones) and inequalities as
+        sparse matrices over the decision columns: (A, b, G, h) for A u = b, G u <= h (G None without any)."""
+        rows, cols, vals, rhs = [], [], [], []
+        k = 0
+        for p in self._equalities:  # every SOS constraint became "p - z^T Q z == 0" when it was added
+            for _, (c, r) in p.terms.items():
+                if not r and abs(c) == 0.0:
+                    continue
+                for j, a in r.items():
+                    rows.append(k)
+                    cols.append(j)
+                    vals.append(a)
+                rhs.append(-c)
+                k += 1
+        for coeffs, value in self._linear_equalities:
+            for j, a in coeffs.items():
+                rows.append(k)
+                cols.append(j)
+                vals.append(a)
+            rhs.append(value)
+            k += 1
+        a_mat = sps.csr_matrix((vals, (rows, cols)), shape=(k, self._columns))
+        g_mat, h = None, None
+        if self._inequalities:
+            r_i, c_i, v_i = [], [], []
+            for k_i, (coeffs, _) in enumerate(self._inequalities):
+                for j, a in coeffs.items():
+                    r_i.append(k_i)
+                    c_i.append(j)
+                    v_i.append(a)
+            g_mat = sps.csr_matrix((v_i, (r_i, c_i)), shape=(len(self._inequalities), self._columns))
+            h = np.asarray([b for _, b in self._inequalities])
+        return a_mat, np.asarray(rhs, dtype=float), g_mat, h
+
+    def _weights(self) -> np.ndarray:
+        w = np.zeros(self._columns)
+        for j, a in self._objective.items():
+            w[j] = a
+        return w
+
     def solve(self, options: SolverOptions = SolverOptions()) -> SosProgramResult:  # noqa: B008
-        """One cvxpy problem (every equality one sparse system in the decision columns), solved at the solver
-        boundary; ``values`` is None unless the status is SOLVED."""
+        """One program solved at the solver boundary; ``values`` is None unless the status is SOLVED.
+
+        Through cvxpy (every equality one sparse system in the decision columns), or with
+        ``options.interface == "direct"``, Clarabel and PSD Gram matrices, as conic data straight to Clarabel.
+        """
+        if options.interface == "direct" and options.solver == "clarabel" and self.gram_cone == "psd":
+            return self._solve_direct(options)
+        return self._solve_cvxpy(options)
+
+    def _solve_direct(self, options: SolverOptions) -> SosProgramResult:
         start = time.perf_counter()
-        equalities = self._equalities  # every SOS constraint became "p - z^T Q z == 0" when it was added
+        # one variable per free column and per upper-triangle entry of each Gram matrix (Q_ij = Q_ji)
+        var_of = np.arange(self._columns)
+        psd_entries: list[list[int]] = []  # per block: its variables in Clarabel's triangle order
+        for first, n, _ in sorted(self._psd_blocks):
+            order = []
+            for j in range(n):
+                for i in range(j + 1):
+                    order.append(first + j * n + i)
+                    var_of[first + i * n + j] = first + j * n + i  # the lower entry is the upper one
+            psd_entries.append(order)
+        used = np.unique(var_of)
+        index = np.full(self._columns, -1)
+        index[used] = np.arange(len(used))
+        nvar = len(used)
+        m_map = sps.csc_matrix((np.ones(self._columns), (np.arange(self._columns), index[var_of])),
+                               shape=(self._columns, nvar))
+        a_mat, rhs, g_mat, h = self._rows()
+        blocks, b_parts, cones = [(a_mat @ m_map).tocsc()], [rhs], [("zero", a_mat.shape[0])]
+        nonneg_rows, nonneg_b = [], []
+        if g_mat is not None:
+            nonneg_rows.append((g_mat @ m_map).tocsc())
+            nonneg_b.append(h)
+        if self._bounds:
+            r_b, c_b, v_b, h_b = [], [], [], []
+            for j, lo, hi in self._bounds:
+                for sign, value in ((-1.0, lo), (1.0, hi)):
+                    if value is not None:
+                        r_b.append(len(h_b))
+                        c_b.append(index[var_of[j]])
+                        v_b.append(sign)
+                        h_b.append(sign * value)
+            nonneg_rows.append(sps.csc_matrix((v_b, (r_b, c_b)), shape=(len(h_b), nvar)))
+            nonneg_b.append(np.asarray(h_b, dtype=float))
+        if nonneg_rows:
+            blocks += nonneg_rows
+            b_parts += nonneg_b
+            cones.append(("nonneg", sum(r.shape[0] for r in nonneg_rows)))
+        root2 = 2.0**0.5
+        for order, (_, n, _) in zip(psd_entries, sorted(self._psd_blocks), strict=True):
+            scale = [1.0 if i == j else root2 for j in range(n) for i in range(j + 1)]
+            blocks.append(sps.csc_matrix((-np.asarray(scale), (np.arange(len(order)), index[order])),
+                                         shape=(len(order), nvar)))
+            b_parts.append(np.zeros(len(order)))
+            cones.append(("psd", n))
+        w = self._weights()
+        sign = 1.0 if self._sense == "minimize" else -1.0
+        q = sign * (m_map.T @ w)
+        a_all = sps.vstack(blocks, format="csc")
+        build = time.perf_counter() - start
+        sizes = {"columns": self._columns, "rows": a_mat.shape[0], "gram_sizes": [n for _, n, _ in self._psd_blocks]}
+        result, x = clarabel_backend.solve_conic(q, a_all, np.concatenate(b_parts), cones, options)
+        if result.status is not SolveStatus.SOLVED or x is None:
+            return SosProgramResult(result, None, None, build, sizes)
+        values = m_map @ x
+        return SosProgramResult(result, values, float(w @ values), build, sizes)
+
+    def _solve_cvxpy(self, options: SolverOptions) -> SosProgramResult:
+        import cvxpy as cp  # here, not at the top: the direct interface (`verify roa`) never loads cvxpy
+
+        start = time.perf_counter()
         # columns in order: PSD blocks as vec(Q) of PSD variables, everything else as free scalars
         segments, cons, grams = [], [], []
         at = 0
@@ -279,45 +389,18 @@ class SosProgram:
         if self._columns > at:
             segments.append(cp.Variable(self._columns - at))
         u = cp.hstack(segments) if len(segments) > 1 else segments[0]
-        rows, cols, vals, rhs = [], [], [], []
-        k = 0
-        for p in equalities:
-            for _, (c, r) in p.terms.items():
-                if not r and abs(c) == 0.0:
-                    continue
-                for j, a in r.items():
-                    rows.append(k)
-                    cols.append(j)
-                    vals.append(a)
-                rhs.append(-c)
-                k += 1
-        for coeffs, value in self._linear_equalities:
-            for j, a in coeffs.items():
-                rows.append(k)
-                cols.append(j)
-                vals.append(a)
-            rhs.append(value)
-            k += 1
+        a_mat, rhs, g_mat, h = self._rows()
+        k = a_mat.shape[0]
         if k:
-            a_mat = sps.csr_matrix((vals, (rows, cols)), shape=(k, self._columns))
-            cons.append(a_mat @ u == np.asarray(rhs))
-        if self._inequalities:
-            r_i, c_i, v_i = [], [], []
-            for k_i, (coeffs, _) in enumerate(self._inequalities):
-                for j, a in coeffs.items():
-                    r_i.append(k_i)
-                    c_i.append(j)
-                    v_i.append(a)
-            g_mat = sps.csr_matrix((v_i, (r_i, c_i)), shape=(len(self._inequalities), self._columns))
-            cons.append(g_mat @ u <= np.asarray([b for _, b in self._inequalities]))
+            cons.append(a_mat @ u == rhs)
+        if g_mat is not None:
+            cons.append(g_mat @ u <= h)
         for j, lo, hi in self._bounds:
             if lo is not None:
                 cons.append(u[j] >= lo)
             if hi is not None:
                 cons.append(u[j] <= hi)
-        w = np.zeros(self._columns)
-        for j, a in self._objective.items():
-            w[j] = a
+        w = self._weights()
         goal = cp.Minimize(w @ u) if self._sense == "minimize" else cp.Maximize(w @ u)
         problem = cp.Problem(goal, cons)
         build = time.perf_counter() - start

@@ -22,7 +22,8 @@ from verify.sos import certify_claim
 from verify.system_file import SystemFileError, load_system_file, load_system_text
 
 F = Fraction
-EXAMPLES = Path(__file__).resolve().parents[3] / "examples" / "systems"
+ROOT = Path(__file__).resolve().parents[3]
+EXAMPLES = ROOT / "examples" / "systems"
 
 
 def test_invariant_claim_true_and_false_levels():
@@ -157,3 +158,27 @@ def test_indefinite_V_is_never_certified():
     assert res.verdict is Verdict.INCONCLUSIVE and res.certificate is None
     degenerate = largest_roa_level(system, x1 * x1)
     assert degenerate.verdict is Verdict.INCONCLUSIVE
+
+
+def test_roa_command_solves_without_cvxpy_or_ipopt_when_the_rays_bound_the_gap(tmp_path):
+    """Issue 13: `verify roa` hands its SDPs to Clarabel directly and runs IPOPT only when the sampled rays leave
+    a gap above 1 %; the level and the re-checked bound are those of the full search."""
+    import subprocess
+    import sys
+
+    out = tmp_path / "r.json"
+    code = ("import sys\nfrom verify.cli import main\n"
+            f"rc = main(['roa', {str(EXAMPLES / 'vanderpol.yaml')!r}, '--json', {str(out)!r}])\n"
+            "print('MODULES', sorted({m.split('.')[0] for m in sys.modules}))\nprint('RC', rc)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=False)
+    assert "RC 0" in proc.stdout, proc.stderr
+    loaded = set(next(x for x in proc.stdout.splitlines() if x.startswith("MODULES")).split(" ", 1)[1]
+                 .strip("[]").replace("'", "").split(", "))
+    assert not loaded & {"cvxpy", "casadi"}, loaded & {"cvxpy", "casadi"}
+    summary = json.loads(out.read_text())
+    assert summary["upper_bound_source"] == "sampled rays" and summary["gap"] <= 0.01
+    assert 2.30 < summary["level_float"] <= summary["upper_bound"]
+    # on request IPOPT runs as well, and the tighter of the two re-checked bounds is reported
+    rc = roa_cmd.run(_args(EXAMPLES / "vanderpol.yaml", json_out=str(out), ipopt=True))
+    both = json.loads(out.read_text())
+    assert rc == 0 and both["upper_bound"] <= summary["upper_bound"] and both["timings"]["falsify"] > 0

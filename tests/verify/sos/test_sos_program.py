@@ -147,7 +147,11 @@ def test_unknown_solver_rejected():
         solvers.solve(None, replace(SolverOptions(), solver="mosek"))
 
 
-def test_sos_program_psatz_constraint_on_an_interval_and_on_the_circle():
+INTERFACES = [SolverOptions(), SolverOptions(interface="direct")]
+
+
+@pytest.mark.parametrize("options", INTERFACES, ids=["cvxpy", "direct"])
+def test_sos_program_psatz_constraint_on_an_interval_and_on_the_circle(options):
     """min t with t - x >= 0 on 1 - x^2 >= 0 is 1; min t with t - x - y >= 0 on x^2 + y^2 = 1 is sqrt(2)."""
     from verify.sos.sos_program import AffinePolynomial, BasisChoice, SosProgram
 
@@ -158,7 +162,7 @@ def test_sos_program_psatz_constraint_on_an_interval_and_on_the_circle():
     bases = BasisChoice(2, ((0,), (1,)), (("interval", ((0,),)),), ())
     prog.add_psatz(t - AffinePolynomial.constant(x), bases, (("interval", 1 - x * x),))
     prog.set_objective({cols[0]: 1.0}, "minimize")
-    out = prog.solve()
+    out = prog.solve(options)
     assert out.backend.status is SolveStatus.SOLVED and out.objective == pytest.approx(1.0, abs=1e-6)
     v2 = ("x", "y")
     x, y = Polynomial.variable(v2, "x"), Polynomial.variable(v2, "y")
@@ -168,16 +172,17 @@ def test_sos_program_psatz_constraint_on_an_interval_and_on_the_circle():
     bases = BasisChoice(2, ((0, 0), (1, 0), (0, 1)), (), (("circle", ((0, 0),)),))
     prog.add_psatz(t - AffinePolynomial.constant(x + y), bases, (), circle)
     prog.set_objective({cols[0]: 1.0}, "minimize")
-    assert prog.solve().objective == pytest.approx(2**0.5, abs=1e-6)
+    assert prog.solve(options).objective == pytest.approx(2**0.5, abs=1e-6)
     # without the equality's multiplier t - x - y is no SOS for any t (no x^2 term for the x cross term)
     prog = SosProgram(v2)
     t, cols = prog.new_free([Polynomial.constant(v2, 1)])
     prog.add_psatz(t - AffinePolynomial.constant(x + y), BasisChoice(2, bases.sigma0, (), ()))
     prog.set_objective({cols[0]: 1.0}, "minimize")
-    assert prog.solve().values is None
+    assert prog.solve(options).values is None
 
 
-def test_sos_program_shared_coefficients_linear_equalities_and_gram_read_back():
+@pytest.mark.parametrize("options", INTERFACES, ids=["cvxpy", "direct"])
+def test_sos_program_shared_coefficients_linear_equalities_and_gram_read_back(options):
     """One V's coefficients enter two constraints (AffinePolynomial.linear); a linear equality pins them; the
     Gram matrix read back reproduces the SOS polynomial; dyadic rounding is to the grid asked for."""
     from verify.sos.sos_program import AffinePolynomial, SosProgram
@@ -194,7 +199,7 @@ def test_sos_program_shared_coefficients_linear_equalities_and_gram_read_back():
     prog.add_linear_eq({cols[0]: 1.0, cols[2]: 1.0}, 1.0)  # trace 1
     prog.add_linear_eq({cols[1]: 1.0}, 0.5)
     prog.set_objective({cols[0]: 1.0}, "minimize")
-    out = prog.solve()
+    out = prog.solve(options)
     assert out.backend.status is SolveStatus.SOLVED
     a, b, c = (float(out.values[j]) for j in cols)
     assert a + c == pytest.approx(1.0, abs=1e-7) and b == pytest.approx(0.5, abs=1e-7)
@@ -230,3 +235,36 @@ def test_dd_gram_cone_is_a_strict_subset_of_psd():
     assert prog.solve().objective == pytest.approx(0.0, abs=1e-6)
     with pytest.raises(ValueError, match="gram_cone"):
         SosProgram(v, "sdd")
+
+
+def test_direct_interface_bounds_inequalities_and_larger_grams_match_cvxpy():
+    """The direct Clarabel data (triangle variables, sqrt(2)-scaled PSD rows, bounds and inequalities as the
+    nonnegative cone) solves the same program as cvxpy: min t with t x^2 + 4xy + y^2 PSD is 4; with t <= 3
+    it is infeasible; a 3 x 3 Gram (x^4 + ... over (x^2, xy, y^2)) and an inequality give the same optimum."""
+    from verify.sos.sos_program import SosProgram
+
+    v = ("x", "y")
+    x, y = Polynomial.variable(v, "x"), Polynomial.variable(v, "y")
+    results = {}
+    for name, options in zip(("cvxpy", "direct"), INTERFACES, strict=True):
+        prog = SosProgram(v)
+        t, cols = prog.new_free([x * x])
+        prog.add_sos(t + x * y * 4 + y * y, [(1, 0), (0, 1)])
+        prog.add_bounds(cols[0], lower=-10.0, upper=10.0)
+        prog.set_objective({cols[0]: 1.0}, "minimize")
+        first = prog.solve(options)
+        prog.add_bounds(cols[0], upper=3.0)
+        assert prog.solve(options).values is None, name
+        prog = SosProgram(v)  # max s with x^4 + 3 x^3 y + 4 x^2 y^2 + y^4 - s x^2 y^2 SOS, s + u <= 5, u >= 1/2
+        s_poly, s_cols = prog.new_free([x * x * y * y])
+        u = prog.new_scalar()
+        fixed = x**4 + x**3 * y * 3 + x * x * y * y * 4 + y**4
+        prog.add_sos(s_poly.scale(-1) + fixed, [(2, 0), (1, 1), (0, 2)])
+        prog.add_linear_le({s_cols[0]: 1.0, u: 1.0}, 5.0)
+        prog.add_bounds(u, lower=0.5)
+        prog.set_objective({s_cols[0]: 1.0}, "maximize")
+        second = prog.solve(options)
+        assert first.backend.status is SolveStatus.SOLVED and second.backend.status is SolveStatus.SOLVED, name
+        results[name] = (first.objective, second.objective, second.values[s_cols[0]] + second.values[u])
+    assert results["cvxpy"][0] == pytest.approx(4.0, abs=1e-5)
+    assert results["direct"] == pytest.approx(results["cvxpy"], abs=1e-5)
