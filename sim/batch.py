@@ -426,7 +426,8 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
     reference_index : ndarray of int, shape (N,), optional
     ekf_copies : ndarray of bool, shape (N,), optional
         With ``options.ekf`` (numba kernel only): the copies that run the EKF loop; the others run the
-        true-state loop in the same simulation (as with ``ekf=False``).
+        true-state loop in the same simulation (as with ``ekf=False``); their filters are not run (nothing
+        reads them: their estimates stay the initial ones).
 
     Returns
     -------

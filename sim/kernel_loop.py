@@ -32,7 +32,7 @@ class Program:
                                               self.obstacle, self.slot_l, self.slot_det], axis=-1))
         nav = np.ascontiguousarray(np.stack([self.nav_lead, self.nav_pair], axis=-1))
         ob_i = np.ascontiguousarray(np.stack([self.ob_kind, self.ob_off, self.ob_cnt], axis=-1).reshape(-1, 3))
-        rob = np.ascontiguousarray(np.stack([self.d, self.v_max, self.w_max]))
+        rob = np.ascontiguousarray(np.stack([self.d, self.v_max, self.w_max, 1.0 / self.d]))
         damp = np.array([self.damp_below, self.damping])
         return (order, itab, self.par, nav, ob_i, np.ascontiguousarray(self.ob_circle), self.ob_verts, rob,
                 int(self.ref), damp)
@@ -49,7 +49,7 @@ def build_program(plan) -> Program:
     kind = np.full(shape, -1, dtype=np.int64)
     lead1, lead2, pair1, pair2, obstacle = (np.zeros(shape, dtype=np.int64) for _ in range(5))
     slot_l, slot_det = np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64)
-    par = np.zeros(shape + (5,))
+    par = np.zeros(shape + (7,))
     n_lead = max([len(v) for v in plan.palette_leaders.values()] + [1])
     nav_lead = np.full(shape + (n_lead,), -1, dtype=np.int64)
     nav_pair = np.zeros(shape + (n_lead,), dtype=np.int64)
@@ -160,7 +160,7 @@ class KernelLoop:
         ekf_step(X_est, P_est, np.ascontiguousarray(prev_vw[0]), np.ascontiguousarray(prev_vw[1]),
                  self.pair_follower, self.N, self.d_pair, float(dt), np.asarray(q_diag, dtype=float), reading.range,
                  reading.bearing, reading.detected, float(Rm[0, 0]), float(Rm[1, 1]), bool(forward), 2.0, outputs,
-                 totals)
+                 totals, self.use_est)
 
     def step(self, k, poses_st, active, X_est, est_buf, report):
         """Controls of sample ``k`` and the poses at sample ``k + 1``: ``(v, w, X_new, (C, S), totals)``."""

@@ -98,18 +98,23 @@ def camera(X, C, S, d, observers, targets, noise_r, noise_b, keep, r2, range_noi
 
 @_jit
 def ekf_step(X, Pc, v, w, pair_follower, N, d_pair, dt, q_diag, z_r, z_b, z_ok, range_var, bearing_var,
-             forward, n_sigma, outputs, totals):
+             forward, n_sigma, outputs, totals, copy_on):
     """Predict, update and (``forward``) :func:`sim.ekf.forward_components` of a pair-major bank, in place.
 
     ``X`` (5, M), ``Pc`` (15, M) with ``M = P N`` (filter ``p N + n``); the follower's odometry is
     ``v, w`` (N, R) of the previous sample; ``z_*`` are (N, K) camera arrays whose first P columns are the
     filters' pairs. ``outputs`` (4, M) receives ``l, psi, gamma, e``; ``totals`` (M,) the sum of the
-    filter's 20 numbers (non-finite exactly when one of them is).
+    filter's 20 numbers (non-finite exactly when one of them is). Only the filters of copies with
+    ``copy_on[n]`` run (the others' controls never read them: a true-state copy of a mixed batch); the
+    others keep their state and outputs, with ``totals`` 0.
     """
     M = X.shape[1]
     for m in range(M):
         p = m // N
         n = m - p * N
+        if not copy_on[n]:
+            totals[m] = 0.0
+            continue
         jf = pair_follower[p]
         v_j = v[n, jf]
         w_j = w[n, jf]
@@ -372,8 +377,9 @@ def _pair_true(st, i, j, dj):
     py = st[1, j] + dj * sj - st[1, i]
     l = math.sqrt(px * px + py * py)
     if l > 0:
-        cg = (px * cj + py * sj) / l
-        sg = (py * cj - px * sj) / l
+        inv = 1.0 / l
+        cg = (px * cj + py * sj) * inv
+        sg = (py * cj - px * sj) * inv
     else:  # atan2(0, 0) = 0: gamma = -theta_j
         cg = cj
         sg = -sj
@@ -404,8 +410,9 @@ def _controls(n, st, vref, wref, held, active, use_est, est, X_est, out, dets, o
     ``use_est``: the pair quantities come from the EKF outputs ``est`` (4, P, N) and states
     ``X_est`` (5, P, N), else from the true state ``st`` (5, R) = ``x, y, theta, cos theta, sin theta``.
     Tables: ``order`` (2, F) robot and follower index in computing order; ``itab`` (F, C, 8) kind,
-    leader 1, leader 2, pair 1, pair 2, obstacle, report slots; ``par`` (F, C, 5) gains and set points;
-    ``nav`` (F, C, L, 2) AutonNavig leaders and pairs; ``rob`` (3, R) d, v_max, w_max.
+    leader 1, leader 2, pair 1, pair 2, obstacle, report slots; ``par`` (F, C, 7) gains and set points
+    (SBC: ``cos, sin psi^d`` in 5, 6); ``nav`` (F, C, L, 2) AutonNavig leaders and pairs; ``rob`` (4, R) d,
+    v_max, w_max, 1 / d.
     """
     if held[ref]:
         out[0, ref] = 0.0
@@ -423,24 +430,31 @@ def _controls(n, st, vref, wref, held, active, use_est, est, X_est, out, dets, o
         wc = 0.0
         if k == KIND_SBC or k == KIND_SDOC:
             i = itab[f, c, 1]
+            dpsi = 0.0  # SBC's bearing error psi^d - psi, wrapped to (-pi, pi]
             if use_est:
                 p = itab[f, c, 3]
                 l, cg, sg = _pair_est(est, X_est, p, n)
-                psi = est[1, p, n]
                 ce = math.cos(est[3, p, n])
                 se = math.sin(est[3, p, n])
                 vi = X_est[3, p, n]
                 wi = X_est[4, p, n]
+                if k == KIND_SBC:
+                    dpsi = _wrap(par[f, c, 1] - est[1, p, n])
             else:
                 l, px, py, cg, sg, ce, se = _pair_true(st, i, j, dj)
-                psi = _wrap(math.atan2(py, px) - st[2, i]) if k == KIND_SBC else 0.0
                 vi = out[0, i]
                 wi = out[1, i]
+                if k == KIND_SBC:  # (px, py) in the frame turned by psi^d + theta_i: one atan2, no wraps
+                    ca = par[f, c, 5] * st[3, i] - par[f, c, 6] * st[4, i]
+                    sa = par[f, c, 6] * st[3, i] + par[f, c, 5] * st[4, i]
+                    dpsi = math.atan2(sa * px - ca * py, ca * px + sa * py)
+                    if dpsi <= -math.pi:
+                        dpsi += _TWO_PI
             if k == KIND_SBC:
                 s = par[f, c, 2] * (par[f, c, 0] - l)
-                b = par[f, c, 3] * _wrap(par[f, c, 1] - psi)
+                b = par[f, c, 3] * dpsi
                 vc = s * cg - l * sg * (b + wi) + vi * ce
-                wc = (s * sg + l * cg * (b + wi) + vi * se) / dj
+                wc = (s * sg + l * cg * (b + wi) + vi * se) * rob[3, j]
                 if dets is not None:
                     dets[itab[f, c, 6]] = l
             else:  # SDoC: the obstacle seen from the true controlled point
@@ -454,7 +468,7 @@ def _controls(n, st, vref, wref, held, active, use_est, est, X_est, out, dets, o
                 det = cg0 * cg + sg0 * sg
                 a = s + vi * (cg * ce + sg * se)
                 vc, dw = _damped(cg, sg, sg0, -cg0, a, s0, det, damp[0], damp[1])
-                wc = dw / dj
+                wc = dw * rob[3, j]
                 if dets is not None:
                     dets[itab[f, c, 6]] = l
                     dets[itab[f, c, 7]] = det
@@ -481,7 +495,7 @@ def _controls(n, st, vref, wref, held, active, use_est, est, X_est, out, dets, o
             s2 = par[f, c, 2] * (par[f, c, 1] - l2)
             det = sg2 * cg1 - cg2 * sg1
             vc, dw = _damped(cg1, sg1, cg2, sg2, s1 + v1 * cpsi1, s2 + v2 * cpsi2, det, damp[0], damp[1])
-            wc = dw / dj
+            wc = dw * rob[3, j]
             if dets is not None:
                 dets[itab[f, c, 6]] = min(l1, l2)
                 dets[itab[f, c, 7]] = det

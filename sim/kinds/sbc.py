@@ -33,6 +33,7 @@ class SbcSim(SimKind):
         tables.slot_l[f, c] = slots
         tables.kind[f, c] = KIND_SBC
         tables.par[f, c, :4] = (ctrl.l_d, ctrl.psi_d, ctrl.k1, ctrl.k2)
+        tables.par[f, c, 5:7] = (math.cos(ctrl.psi_d), math.sin(ctrl.psi_d))  # the kernel's bearing frame
         return slots + 1
 
     def outputs(self, ctrl, formation, poses, robot_index, j, d):

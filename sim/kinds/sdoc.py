@@ -35,7 +35,7 @@ class SdocSim(SimKind):
         tables.lead1[f, c], tables.pair1[f, c] = i, plan.pair_index[(i, j)]
         tables.slot_l[f, c] = slots
         tables.kind[f, c] = KIND_SDOC
-        tables.par[f, c] = (ctrl.l_d, 0.0, ctrl.k1, ctrl.k0, ctrl.delta0)
+        tables.par[f, c, :5] = (ctrl.l_d, 0.0, ctrl.k1, ctrl.k0, ctrl.delta0)
         tables.obstacle[f, c] = [o.name for o in plan.formation.obstacles].index(ctrl.obstacle)
         tables.slot_det[f, c] = slots + 1
         return slots + 2

@@ -124,6 +124,24 @@ def test_per_copy_references_and_ekf_copies_match_separate_runs():
     assert mixed.ekf and mixed.estimates is not None
 
 
+def test_ekf_copies_of_a_mixed_batch_are_the_all_ekf_runs():
+    """The EKF copies of a mixed batch are bit-identical to the same copies of an all-EKF batch (same draws):
+    skipping the true-state copies' filters changes nothing else; those filters are not run."""
+    f = load_config(EXAMPLES / "three_robots.yaml")
+    fixed = (("R2", "SB12"), ("R3", "SB13"))
+    poses0 = _perturbed(f, 4, seed=5, spread=0.05)
+    opts = SimulationOptions(n_copies=4, seed=3, duration=2.0, fixed_controllers=fixed)
+    mixed = simulate(f, opts, poses0=poses0, ekf_copies=np.array([False, True, False, True]))
+    every = simulate(f, opts, poses0=poses0)
+    for n in (1, 3):
+        np.testing.assert_array_equal(mixed.poses[:, n], every.poses[:, n])
+        np.testing.assert_array_equal(mixed.estimates[:, n], every.estimates[:, n])
+    assert np.abs(mixed.poses[-1, 0] - every.poses[-1, 0]).max() > 1e-6  # copy 0 ran the true-state loop
+    first = mixed.estimates[0, 0]
+    np.testing.assert_array_equal(mixed.estimates[:, 0], np.broadcast_to(first, mixed.estimates[:, 0].shape))
+    assert not mixed.nonfinite.any()
+
+
 def test_per_copy_options_are_refused_on_the_numpy_path():
     f = load_config(EXAMPLES / "three_robots.yaml")
     with pytest.raises(ValueError, match="kernel='numba'"):
