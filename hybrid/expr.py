@@ -5,15 +5,24 @@ errors raised as :class:`hybrid.errors.InputError` so that the CLI reports them 
 from __future__ import annotations
 
 from collections.abc import Mapping
-
-import sympy as sp
+from typing import TYPE_CHECKING
 
 from proofs import expr as _core
-from proofs.expr import FUNCTIONS, free_names
+from proofs.expr import free_names
 
 from .errors import InputError
 
-__all__ = ["ExpressionError", "parse_expression", "parse_guard", "FUNCTIONS", "free_names"]
+if TYPE_CHECKING:
+    import sympy as sp
+
+__all__ = ["ExpressionError", "parse_expression", "parse_guard", "FUNCTIONS", "free_names"]  # noqa: F822 (__getattr__)
+
+
+def __getattr__(name: str):
+    """``FUNCTIONS`` from :mod:`proofs.expr`, built on first use (it imports sympy)."""
+    if name == "FUNCTIONS":
+        return _core.FUNCTIONS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 class ExpressionError(InputError, _core.ExpressionError):

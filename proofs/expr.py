@@ -13,14 +13,17 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from fractions import Fraction
+from typing import TYPE_CHECKING
 
-import sympy as sp
 from lark import Lark, Token, Transformer, v_args
 from lark.exceptions import LarkError, UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, VisitError
 
 from proofs.polynomial import Polynomial
 
-__all__ = ["ExpressionError", "parse_expression", "parse_guard", "FUNCTIONS", "free_names"]
+if TYPE_CHECKING:
+    import sympy as sp
+
+__all__ = ["ExpressionError", "parse_expression", "parse_guard", "FUNCTIONS", "free_names"]  # noqa: F822 (__getattr__)
 
 
 #: largest exponent of a number literal (``1e400``) and of a numeric power (``x^400``): bigger ones would make
@@ -68,24 +71,34 @@ NUMBER: /(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?/
 %ignore WS
 """
 
-#: Functions a user may call, with their arity.
-FUNCTIONS: dict[str, tuple[object, int]] = {
-    "sin": (sp.sin, 1),
-    "cos": (sp.cos, 1),
-    "tan": (sp.tan, 1),
-    "exp": (sp.exp, 1),
-    "log": (sp.log, 1),
-    "sqrt": (sp.sqrt, 1),
-    "abs": (sp.Abs, 1),
-    "atan2": (sp.atan2, 2),
-    "asin": (sp.asin, 1),
-    "acos": (sp.acos, 1),
-    "atan": (sp.atan, 1),
-    "min": (sp.Min, 2),
-    "max": (sp.Max, 2),
+#: Functions a user may call: name -> (sympy's name of the function, arity). sympy is imported only when an
+#: expression is built as a sympy tree (:func:`parse_expression`), not for :func:`parse_polynomial`, so that
+#: ``verify roa`` on a polynomial system starts without it.
+FUNCTION_NAMES: dict[str, tuple[str, int]] = {
+    "sin": ("sin", 1),
+    "cos": ("cos", 1),
+    "tan": ("tan", 1),
+    "exp": ("exp", 1),
+    "log": ("log", 1),
+    "sqrt": ("sqrt", 1),
+    "abs": ("Abs", 1),
+    "atan2": ("atan2", 2),
+    "asin": ("asin", 1),
+    "acos": ("acos", 1),
+    "atan": ("atan", 1),
+    "min": ("Min", 2),
+    "max": ("Max", 2),
 }
-_CONSTANTS = {"pi": sp.pi}
 _KEYWORDS = {"and", "or", "not"}
+
+
+def __getattr__(name: str):
+    """``FUNCTIONS`` (name -> (sympy function, arity)) is built on first use (sympy's import time)."""
+    if name == "FUNCTIONS":
+        import sympy
+
+        return {k: (getattr(sympy, fn), arity) for k, (fn, arity) in FUNCTION_NAMES.items()}
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 _PARSERS: dict[str, Lark] = {}
 
@@ -96,21 +109,31 @@ def _parser(start: str) -> Lark:
     return _PARSERS[start]
 
 
-def _to_rational(text: str) -> sp.Rational:
+def _to_fraction(text: str) -> Fraction:
     mantissa, _, exponent = text.lower().partition("e")
     if exponent and abs(int(exponent)) > MAX_LITERAL_EXPONENT:
         raise ExpressionError(f"number {text!r}: exponent above {MAX_LITERAL_EXPONENT}")
     if len(mantissa) > MAX_LITERAL_EXPONENT:
         raise ExpressionError(f"number literal longer than {MAX_LITERAL_EXPONENT} digits")
-    frac = Fraction(text)  # exact: '0.1' -> 1/10, '1e-3' -> 1/1000
+    return Fraction(text)  # exact: '0.1' -> 1/10, '1e-3' -> 1/1000
+
+
+def _to_rational(text: str):
+    import sympy as sp  # a sympy tree is being built (parse_expression): sympy is loaded already
+
+    frac = _to_fraction(text)
     return sp.Rational(frac.numerator, frac.denominator)
 
 
 @v_args(inline=True)
 class _ToSympy(Transformer):
     def __init__(self, names: Mapping[str, sp.Basic]):
+        import sympy  # only when a sympy tree is asked for (start-up time of sympy-free callers)
+
         super().__init__()
         self._names = names
+        self._sp = sympy
+        self._functions = {k: (getattr(sympy, fn), arity) for k, (fn, arity) in FUNCTION_NAMES.items()}
 
     def number(self, tok: Token):
         return _to_rational(str(tok))
@@ -119,18 +142,18 @@ class _ToSympy(Transformer):
         key = str(tok)
         if key in self._names:
             return self._names[key]
-        if key in _CONSTANTS:
-            return _CONSTANTS[key]
-        if key in FUNCTIONS:
+        if key == "pi":
+            return self._sp.pi
+        if key in FUNCTION_NAMES:
             raise ExpressionError(f"function '{key}' used without arguments (column {tok.column})")
         known = ", ".join(sorted(self._names)) or "none"
         raise ExpressionError(f"unknown name '{key}' (column {tok.column}); known names: {known}")
 
     def call(self, tok: Token, *args):
         key = str(tok)
-        if key not in FUNCTIONS:
+        if key not in self._functions:
             raise ExpressionError(f"unknown function '{key}' (column {tok.column})")
-        fn, arity = FUNCTIONS[key]
+        fn, arity = self._functions[key]
         if len(args) != arity:
             raise ExpressionError(f"function '{key}' takes {arity} argument(s), got {len(args)}")
         return fn(*args)
@@ -153,6 +176,7 @@ class _ToSympy(Transformer):
         return -a
 
     def pow(self, a, b):
+        sp = self._sp
         if isinstance(b, sp.Number) and abs(b) > MAX_LITERAL_EXPONENT:
             raise ExpressionError(f"power {b} above {MAX_LITERAL_EXPONENT}")
         if isinstance(a, sp.Number) and not isinstance(b, sp.Number):
@@ -163,18 +187,19 @@ class _ToSympy(Transformer):
         return a**b
 
     def comparison(self, a, op: Token, b):
+        sp = self._sp
         ops = {"<": sp.StrictLessThan, "<=": sp.LessThan, ">": sp.StrictGreaterThan,
                ">=": sp.GreaterThan, "==": sp.Eq, "!=": sp.Ne}
         return ops[str(op)](a, b, evaluate=False)
 
     def and_(self, a, b):
-        return sp.And(a, b, evaluate=False)
+        return self._sp.And(a, b, evaluate=False)
 
     def or_(self, a, b):
-        return sp.Or(a, b, evaluate=False)
+        return self._sp.Or(a, b, evaluate=False)
 
     def not_(self, a):
-        return sp.Not(a, evaluate=False)
+        return self._sp.Not(a, evaluate=False)
 
 
 def _parse(text: object, names: Mapping[str, sp.Basic], start: str):
@@ -185,7 +210,7 @@ def _parse(text: object, names: Mapping[str, sp.Basic], start: str):
         raise ExpressionError("empty expression")
     if len(text) > 10_000:
         raise ExpressionError("expression longer than 10000 characters")
-    bad = [k for k in names if k in _KEYWORDS or k in FUNCTIONS]
+    bad = [k for k in names if k in _KEYWORDS or k in FUNCTION_NAMES]
     if bad:
         raise ExpressionError(f"reserved word used as a name: {bad[0]}")
     try:
@@ -235,6 +260,8 @@ def parse_expression(text: object, names: Mapping[str, sp.Basic]) -> sp.Expr:
         result = _parse(text, names, "start_expr")
     except RecursionError:
         raise ExpressionError("expression nested too deeply") from None
+    import sympy as sp  # built by _ToSympy: loaded already
+
     if not isinstance(result, sp.Expr):
         raise ExpressionError("expected an arithmetic expression")
     return result
@@ -255,6 +282,8 @@ def parse_guard(text: object, names: Mapping[str, sp.Basic]) -> sp.Basic:
         except ExpressionError:
             raise exc from None
         raise ExpressionError("a guard must be a comparison such as 'l13 < r1'") from None
+    import sympy as sp  # built by _ToSympy: loaded already
+
     if isinstance(result, sp.Expr):
         raise ExpressionError("a guard must be a comparison such as 'l13 < r1'")
     return result
@@ -293,8 +322,7 @@ class _ToPolynomial(Transformer):
         return x
 
     def number(self, tok: Token):
-        q = _to_rational(str(tok))
-        return Polynomial.constant(self._variables, Fraction(int(q.p), int(q.q)))
+        return Polynomial.constant(self._variables, _to_fraction(str(tok)))
 
     def name(self, tok: Token):
         key = str(tok)

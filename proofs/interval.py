@@ -23,16 +23,18 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import mpmath
-import sympy as sp
 
 from proofs import interval_arith as ia
 from proofs.claims import ClaimKind, register_claim_kind
 from proofs.exceptions import CertificateFormatError, ClaimError
 from proofs.expr import ExpressionError, parse_expression
 from proofs.polynomial import format_rational, parse_rational
+
+if TYPE_CHECKING:
+    import sympy as sp
 
 __all__ = ["interval_eval", "Constraint", "SplitNode", "IntervalInclusionData", "IntervalInclusionClaim",
            "leaf_violation", "point_violation", "PRECISION_BITS", "iv_precision"]
@@ -72,6 +74,8 @@ def _compiled(e: sp.Basic) -> Callable[[dict], ia.Interval]:
 
 
 def _compile(e: sp.Basic) -> Callable[[dict], ia.Interval]:  # noqa: C901 - one branch per node of the grammar
+    import sympy as sp  # the expressions are sympy trees: sympy is loaded by whoever built them
+
     if isinstance(e, sp.Symbol):
         name = str(e)
         return lambda box: box[name]
@@ -103,6 +107,8 @@ def _compile(e: sp.Basic) -> Callable[[dict], ia.Interval]:  # noqa: C901 - one 
 
 
 def _compile_power(e: sp.Pow, base: Callable[[dict], ia.Interval]) -> Callable[[dict], ia.Interval]:
+    import sympy as sp  # the expressions are sympy trees: sympy is loaded by whoever built them
+
     if e.exp == sp.Rational(1, 2):
         def square_root(box):
             b = base(box)
@@ -224,6 +230,8 @@ def split_tree_to_json(node: SplitNode) -> Any:
 
 
 def parse_constraint_expr(text: str, variables: Sequence[str]) -> sp.Basic:
+    import sympy as sp  # here, not at the top: importing the claim registry must not load sympy (verify roa)
+
     try:
         return parse_expression(text, {v: sp.Symbol(v, real=True) for v in variables})
     except ExpressionError as exc:

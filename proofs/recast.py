@@ -10,13 +10,15 @@ so a certificate about the recast system is a statement about the true system.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-
-import sympy as sp
+from typing import TYPE_CHECKING
 
 from proofs.exceptions import PolynomialError
 from proofs.expr import ExpressionError, parse_expression, parse_polynomial
 from proofs.polynomial import Polynomial
 from proofs.system import AngleRecast, SystemSpec
+
+if TYPE_CHECKING:
+    import sympy as sp
 
 __all__ = ["trig_to_polynomial", "recast_dynamics", "check_recast", "DIRECT"]
 
@@ -28,6 +30,8 @@ DIRECT = True
 def trig_to_polynomial(expr: sp.Expr, angles: Sequence[AngleRecast], symbols: Mapping[str, sp.Symbol],
                        variables: Sequence[str]) -> Polynomial:
     """Replace :math:`\\sin\\theta, \\cos\\theta` by their recast names; the angle may appear nowhere else."""
+    import sympy as sp  # here: polynomial text is read without sympy (check_recast's direct path, verify roa)
+
     expr = sp.expand_trig(sp.expand(expr))
     subs = {}
     for a in angles:
@@ -73,6 +77,8 @@ def check_recast(system: SystemSpec) -> list[str]:
     fast = _direct_recast(system) if DIRECT else None
     if fast is not None:
         return _compare(system, *fast)
+    import sympy as sp  # only text the direct path cannot read (e.g. sin(2*theta)) needs sympy
+
     names = list(original.states) + list(system.parameters)
     symbols = {n: sp.Symbol(n, real=True) for n in names}
     try:

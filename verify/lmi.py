@@ -28,27 +28,50 @@ RationalMatrix = list[list[Fraction]]
 
 def lyapunov_equation_exact(a: Sequence[Sequence[Fraction]], q: Sequence[Sequence[Fraction]] | None = None
                             ) -> RationalMatrix:
-    """Solve :math:`A^T P + P A = -Q` (default :math:`Q = I`) exactly; raises ValueError if singular."""
-    import sympy as sp
+    """Solve :math:`A^T P + P A = -Q` (default :math:`Q = I`) exactly; raises ValueError if singular.
 
+    Gauss-Jordan elimination in :class:`fractions.Fraction` over the entries of P's upper triangle (no sympy:
+    this is ``verify roa``'s default V at start-up).
+    """
     n = len(a)
-    A = sp.Matrix(n, n, lambda i, j: sp.Rational(Fraction(a[i][j]).numerator, Fraction(a[i][j]).denominator))
-    Q = sp.eye(n) if q is None else sp.Matrix(n, n, lambda i, j: sp.Rational(str(Fraction(q[i][j]))))
+    A = [[Fraction(a[i][j]) for j in range(n)] for i in range(n)]
+    Q = [[Fraction(int(i == j)) if q is None else Fraction(q[i][j]) for j in range(n)] for i in range(n)]
     unknowns = [(i, j) for i in range(n) for j in range(i, n)]
-    syms = sp.symbols(f"p0:{len(unknowns)}")
-    P = sp.zeros(n, n)
-    for s, (i, j) in zip(syms, unknowns, strict=True):
-        P[i, j] = P[j, i] = s
-    eqs = list(A.T * P + P * A + Q)
-    sol = sp.linsolve(eqs, syms)
-    if not sol:
+    column = {u: k for k, u in enumerate(unknowns)}
+
+    def var(i: int, j: int) -> int:
+        return column[(min(i, j), max(i, j))]
+
+    rows: list[list[Fraction]] = []
+    for i in range(n):
+        for j in range(i, n):  # (A^T P + P A + Q)_ij = sum_k A_ki P_kj + P_ik A_kj + Q_ij, symmetric in (i, j)
+            row = [Fraction(0)] * (len(unknowns) + 1)
+            for k in range(n):
+                row[var(k, j)] += A[k][i]
+                row[var(i, k)] += A[k][j]
+            row[-1] = -Q[i][j]
+            rows.append(row)
+    m = len(unknowns)
+    pivot_row = 0
+    for col in range(m):
+        pivot = next((r for r in range(pivot_row, len(rows)) if rows[r][col] != 0), None)
+        if pivot is None:
+            continue
+        rows[pivot_row], rows[pivot] = rows[pivot], rows[pivot_row]
+        lead = rows[pivot_row][col]
+        rows[pivot_row] = [v / lead for v in rows[pivot_row]]
+        for r in range(len(rows)):
+            if r != pivot_row and rows[r][col] != 0:
+                f = rows[r][col]
+                rows[r] = [v - f * w for v, w in zip(rows[r], rows[pivot_row], strict=True)]
+        pivot_row += 1
+    if any(all(v == 0 for v in row[:-1]) and row[-1] != 0 for row in rows):
         raise ValueError("Lyapunov equation has no solution (A has eigenvalues summing to zero)")
-    values = next(iter(sol))
-    if any(not v.is_Rational for v in values):
+    if pivot_row < m:
         raise ValueError("Lyapunov equation has no unique solution")
     out = [[Fraction(0)] * n for _ in range(n)]
-    for v, (i, j) in zip(values, unknowns, strict=True):
-        out[i][j] = out[j][i] = Fraction(int(v.p), int(v.q))
+    for k, (i, j) in enumerate(unknowns):
+        out[i][j] = out[j][i] = rows[k][-1]
     return out
 
 

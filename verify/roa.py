@@ -68,7 +68,7 @@ class RoaOptions:
     # a degree-2 multiplier of Vdot (with the power k of m raised to match) is tight on all test problems;
     # degree 0 is cheaper but can lose several per cent (e.g. 0.739 instead of 0.786 on a 3-state system)
     sos: SosOptions = SosOptions(multiplier_degree=2, single_program=True, sign_symmetry=True,
-                                 cap_low_degree=True)
+                                 cap_low_degree=True, closed_form_quadratic=True)
     relative_tolerance: float = 1e-3
     max_attempts: int = 14
     epsilon_relative: float = 1e-6

@@ -23,9 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import sympy as sp
 from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
 
 from hybrid.errors import ConfigError
@@ -34,10 +33,19 @@ from hybrid.yaml_io import parse_yaml_mapping
 from proofs.certificate import AngleRecast, OriginalSystem, SystemSpec
 from proofs.exact_psd import ldl_psd
 from proofs.exceptions import PolynomialError
+from proofs.expr import parse_polynomial
 from proofs.polynomial import Polynomial
 from proofs.recast import recast_dynamics, trig_to_polynomial
 
-__all__ = ["SystemFileError", "LoadedSystem", "load_system_file", "load_system_text", "lifted_quadratic"]
+if TYPE_CHECKING:
+    import sympy as sp
+
+__all__ = ["SystemFileError", "LoadedSystem", "load_system_file", "load_system_text", "lifted_quadratic", "DIRECT"]
+
+
+#: read polynomial text straight into exact polynomials (:func:`_build_direct`, no sympy) when it is of that form
+#: (True), or always through sympy (False: the reference the tests compare the direct path with)
+DIRECT = True
 
 
 class SystemFileError(ValueError):
@@ -134,15 +142,14 @@ def lifted_quadratic(p: list[list[Fraction]], original_states: list[str], system
     return total
 
 
-_IN_SCOPE = (sp.sin, sp.cos)
-
-
 def _check_scope(expr: sp.Expr, angles: set[str], where: str) -> None:
     """One-line refusal, in formcert's words, of what the exact recast cannot express."""
+    import sympy as sp  # the sympy path only (text that is not directly polynomial)
+
     for f in expr.atoms(sp.Function):
         if f.is_number:
             continue  # a constant such as sin(1): handled as an algebraic/transcendental constant
-        if not isinstance(f, _IN_SCOPE):
+        if not isinstance(f, sp.sin | sp.cos):
             raise ValueError(f"{where}: {f} is outside what formcert certifies (polynomials in the states and "
                              "parameters, sin/cos of declared angles, constants); recast it with extra states or "
                              "replace it by a polynomial bound")
@@ -159,6 +166,8 @@ def _rational_outer(exprs: list[sp.Expr], names: set[str], tolerance: float):
     """Replace each irrational constant (sqrt(3), pi, sin(1), ...) by a parameter whose rational interval
     contains it (width about ``2*tolerance*max(1, |c|)``, containment proved by sympy); sin/cos of an angle
     plus a constant are expanded first. Returns the new expressions and (name, text, lo, hi) per constant."""
+    import sympy as sp  # the sympy path only
+
     out = [sp.expand(sp.expand_trig(e)) for e in exprs]
     consts: dict[sp.Expr, str] = {}
     found: list[tuple[str, str, Fraction, Fraction]] = []
@@ -188,9 +197,8 @@ def _rational_outer(exprs: list[sp.Expr], names: set[str], tolerance: float):
     return out, found
 
 
-def _build(model: _Model, where: str) -> LoadedSystem:
-    from verify.lmi import lyapunov_equation_exact
-
+def _header(model: _Model):
+    """Parameters with their boxes and the angle recasts, validated (both paths)."""
     states = model.state
     if len(model.dynamics) != len(states):
         raise ValueError(f"dynamics: expected {len(states)} expressions (one per state), got {len(model.dynamics)}")
@@ -212,6 +220,117 @@ def _build(model: _Model, where: str) -> LoadedSystem:
     clash = [n for rec in angles.values() for n in (rec.sin_name, rec.cos_name) if n in states or n in params]
     if clash:
         raise ValueError(f"angles: recast name {clash[0]!r} clashes with a state or parameter")
+    return params, box, angles
+
+
+def _equilibrium(model: _Model, rec_states, angles) -> tuple[dict[str, Fraction], list[Fraction]]:
+    """The equilibrium in the original states and in the recast ones (sin 0, cos 1 for angles)."""
+    states = model.state
+    eq_orig = [Fraction(0)] * len(states)
+    if model.equilibrium is not None:
+        if len(model.equilibrium) != len(states):
+            raise ValueError(f"equilibrium: expected {len(states)} numbers")
+        eq_orig = [_rational(v, f"equilibrium[{k}]") for k, v in enumerate(model.equilibrium)]
+    eq_map = dict(zip(states, eq_orig, strict=True))
+    for a in angles:
+        if eq_map[a] != 0:
+            raise ValueError(f"equilibrium: angle {a} must be 0 at the equilibrium")
+    rec_eq = []
+    for x in rec_states:
+        if any(x == r.sin_name for r in angles.values()):
+            rec_eq.append(Fraction(0))
+        elif any(x == r.cos_name for r in angles.values()):
+            rec_eq.append(Fraction(1))
+        else:
+            rec_eq.append(eq_map[x])
+    return eq_map, rec_eq
+
+
+def _finish(model: _Model, where: str, system: SystemSpec, V: Polynomial | None, jacobian, eq_map, angles,
+            algebraic) -> LoadedSystem:
+    """Equilibrium check, V (given, or from the Lyapunov equation of ``jacobian()``), level, notes."""
+    from verify.lmi import lyapunov_equation_exact
+
+    params, box = system.parameters, system.parameter_box
+    nominal = {p: (lo + hi) / 2 for p, (lo, hi) in zip(params, box, strict=True)}
+    point = dict(zip(system.states, system.equilibrium, strict=True)) | nominal
+    for k, f in enumerate(system.dynamics):
+        if f.evaluate(point) != 0:
+            raise ValueError(f"equilibrium: not an equilibrium (component {k} of the dynamics is non-zero there)")
+    if V is not None:
+        if any(V.depends_on(p) for p in params):
+            raise ValueError("lyapunov: must not depend on parameters")
+        source = "file"
+    else:
+        a = jacobian(nominal)
+        try:
+            P = lyapunov_equation_exact(a)
+        except ValueError as exc:
+            raise ValueError(f"lyapunov: {exc}") from None
+        if not ldl_psd(P).positive_definite:
+            raise ValueError("lyapunov: the linearisation is not Hurwitz (A^T P + P A = -I has no P > 0)")
+        V = lifted_quadratic(P, model.state, system, angles, eq_map)
+        source = "lyapunov-equation"
+    level = None if model.level is None else _rational(model.level, "level")
+    if level is not None and level <= 0:
+        raise ValueError("level: must be positive")
+    notes = tuple(f"{text} -> parameter {name} in [{lo}, {hi}] (rational outer approximation, width {hi - lo})"
+                  for name, text, lo, hi in algebraic)
+    return LoadedSystem(where, model.name or Path(where).stem, system, V, source, level,
+                        model.degrees.get("multiplier", 2), notes)
+
+
+def _build_direct(model: _Model, where: str) -> LoadedSystem | None:
+    """The system read straight into exact polynomials (:func:`proofs.expr.parse_polynomial`: no sympy), or
+    None when some text is not directly a polynomial in the states, parameters and sin/cos of declared angles
+    (then :func:`_build`'s sympy path decides, and words the refusals). Both paths give the same system."""
+    states = model.state
+    if len(model.dynamics) != len(states):
+        return None
+    params, box, angles = _header(model)
+    rec_states: list[str] = []
+    for x in states:
+        rec_states += [angles[x].sin_name, angles[x].cos_name] if x in angles else [x]
+    if len(set(rec_states) | set(params)) != len(rec_states) + len(params):
+        return None
+    variables = tuple(rec_states) + tuple(params)
+    pairs = {a: (r.sin_name, r.cos_name) for a, r in angles.items()}
+    allowed = {x for x in states if x not in angles} | set(params)
+    g = [parse_polynomial(text, variables, pairs, allowed) for text in model.dynamics]
+    if any(p is None for p in g):
+        return None
+    V = None
+    if model.lyapunov is not None:
+        V = parse_polynomial(model.lyapunov, variables, pairs, allowed)
+        if V is None:
+            return None
+    dyn: list[Polynomial] = []
+    for x, gx in zip(states, g, strict=True):
+        if x in angles:
+            s, c = (Polynomial.variable(variables, n) for n in pairs[x])
+            dyn += [c * gx, -(s * gx)]
+        else:
+            dyn.append(gx)
+    eq_map, rec_eq = _equilibrium(model, rec_states, angles)
+    original = OriginalSystem(tuple(states), tuple(str(t) for t in model.dynamics)) if angles else None
+    system = SystemSpec(tuple(rec_states), tuple(params), tuple(dyn), tuple(rec_eq), tuple(box),
+                        tuple(angles.values()), (), original)
+
+    def jacobian(nominal):
+        # d/dtheta of g(sin theta, cos theta) at theta = 0 is dg/ds at (s, c) = (0, 1)
+        at = dict(zip(system.states, system.equilibrium, strict=True)) | nominal
+        return [[gi.diff(pairs[x][0] if x in angles else x).evaluate(at) for x in states] for gi in g]
+
+    return _finish(model, where, system, V, jacobian, eq_map, angles, ())
+
+
+def _build(model: _Model, where: str) -> LoadedSystem:
+    import sympy as sp  # the general path (trigonometric identities, algebraic constants, refusals)
+
+    states = model.state
+    if len(model.dynamics) != len(states):
+        raise ValueError(f"dynamics: expected {len(states)} expressions (one per state), got {len(model.dynamics)}")
+    params, box, angles = _header(model)
     symbols = {n: sp.Symbol(n, real=True) for n in states + params}
     exprs = []
     for k, text in enumerate(model.dynamics):
@@ -230,43 +349,21 @@ def _build(model: _Model, where: str) -> LoadedSystem:
         rec_states, dyn = recast_dynamics(states, exprs, list(angles.values()), params, symbols)
     except PolynomialError as exc:
         raise ValueError(f"dynamics: {exc}") from None
-    eq_orig = [Fraction(0)] * len(states)
-    if model.equilibrium is not None:
-        if len(model.equilibrium) != len(states):
-            raise ValueError(f"equilibrium: expected {len(states)} numbers")
-        eq_orig = [_rational(v, f"equilibrium[{k}]") for k, v in enumerate(model.equilibrium)]
-    eq_map = dict(zip(states, eq_orig, strict=True))
-    for a in angles:
-        if eq_map[a] != 0:
-            raise ValueError(f"equilibrium: angle {a} must be 0 at the equilibrium")
-    rec_eq = []
-    for x in rec_states:
-        if any(x == r.sin_name for r in angles.values()):
-            rec_eq.append(Fraction(0))
-        elif any(x == r.cos_name for r in angles.values()):
-            rec_eq.append(Fraction(1))
-        else:
-            rec_eq.append(eq_map[x])
+    eq_map, rec_eq = _equilibrium(model, rec_states, angles)
     # with algebraic constants the checker recasts the dynamics as rewritten (constants -> parameters)
     texts = tuple(str(e) for e in exprs) if algebraic else tuple(str(t) for t in model.dynamics)
     original = OriginalSystem(tuple(states), texts) if angles else None
     system = SystemSpec(tuple(rec_states), tuple(params), dyn, tuple(rec_eq), tuple(box),
                         tuple(angles.values()), (), original)
-    nominal = {p: (lo + hi) / 2 for p, (lo, hi) in zip(params, box, strict=True)}
-    point = dict(zip(system.states, system.equilibrium, strict=True)) | nominal
-    for k, f in enumerate(dyn):
-        if f.evaluate(point) != 0:
-            raise ValueError(f"equilibrium: not an equilibrium (component {k} of the dynamics is non-zero there)")
+    V = None
     if model.lyapunov is not None:
         try:
             vexpr = parse_expression(model.lyapunov, symbols)
             V = trig_to_polynomial(vexpr, list(angles.values()), symbols, system.variables)
         except (ExpressionError, PolynomialError) as exc:
             raise ValueError(f"lyapunov: {exc}") from None
-        if any(V.depends_on(p) for p in params):
-            raise ValueError("lyapunov: must not depend on parameters")
-        source = "file"
-    else:
+
+    def jacobian(nominal):
         # Jacobian of the original dynamics at the equilibrium (nominal parameters), exactly
         subs = {symbols[x]: sp.Rational(str(eq_map[x])) for x in states}
         subs |= {symbols[p]: sp.Rational(str(v)) for p, v in nominal.items()}
@@ -280,21 +377,9 @@ def _build(model: _Model, where: str) -> LoadedSystem:
                     raise ValueError(f"lyapunov: linearisation entry {d} is not rational; give 'lyapunov' explicitly")
                 row.append(Fraction(int(d.p), int(d.q)))
             a.append(row)
-        try:
-            P = lyapunov_equation_exact(a)
-        except ValueError as exc:
-            raise ValueError(f"lyapunov: {exc}") from None
-        if not ldl_psd(P).positive_definite:
-            raise ValueError("lyapunov: the linearisation is not Hurwitz (A^T P + P A = -I has no P > 0)")
-        V = lifted_quadratic(P, states, system, angles, eq_map)
-        source = "lyapunov-equation"
-    level = None if model.level is None else _rational(model.level, "level")
-    if level is not None and level <= 0:
-        raise ValueError("level: must be positive")
-    notes = tuple(f"{text} -> parameter {name} in [{lo}, {hi}] (rational outer approximation, width {hi - lo})"
-                  for name, text, lo, hi in algebraic)
-    return LoadedSystem(where, model.name or Path(where).stem, system, V, source, level,
-                        model.degrees.get("multiplier", 2), notes)
+        return a
+
+    return _finish(model, where, system, V, jacobian, eq_map, angles, algebraic)
 
 
 def load_system_text(text: str, where: str = "<string>") -> LoadedSystem:
@@ -309,7 +394,7 @@ def load_system_text(text: str, where: str = "<string>") -> LoadedSystem:
         path = ".".join(str(p) for p in err["loc"]) or "(top)"
         raise SystemFileError(f"{where}: {path}: {err['msg']}") from None
     try:
-        return _build(model, where)
+        return (_build_direct(model, where) if DIRECT else None) or _build(model, where)
     except ValueError as exc:
         raise SystemFileError(f"{where}: {exc}") from None
 

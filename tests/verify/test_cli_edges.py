@@ -58,8 +58,7 @@ def test_build_parser_for_one_verb_imports_only_that_verb():
 
 
 def test_every_verbs_help_starts_without_the_heavy_libraries():
-    """`verify VERB --help` builds only that verb's parser: no sympy, cvxpy, ... (roa: the trusted core's recast
-    uses sympy)."""
+    """`verify VERB --help` builds only that verb's parser: no sympy, cvxpy, ..."""
     from verify.cli import VERBS
 
     for verb in VERBS:
@@ -70,8 +69,7 @@ def test_every_verbs_help_starts_without_the_heavy_libraries():
         line = [x for x in proc.stdout.splitlines() if x.startswith("MODULES")][0]
         loaded = set(line.split(" ", 1)[1].strip("[]").replace("'", "").split(", "))
         slow = {"sympy", "cvxpy", "casadi", "z3", "scipy", "matplotlib", "clarabel", "numba"}  # numpy is quick
-        allowed = {"sympy"} if verb == "roa" else set()
-        assert not (loaded & slow) - allowed, (verb, (loaded & slow) - allowed)
+        assert not loaded & slow, (verb, loaded & slow)
 
 
 # ---- output paths are checked before any work ----------------------------------------------------

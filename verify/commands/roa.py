@@ -15,7 +15,26 @@ from proofs.claims import LevelClaimData
 from proofs.polynomial import format_rational
 from proofs.verdict import Verdict, check_witness
 
-__all__ = ["add_parser", "run", "roa_report"]
+__all__ = ["add_parser", "run", "roa_report", "polynomial_text"]
+
+
+def polynomial_text(p) -> str:
+    """``p`` as an expression of the safe grammar (exact rational coefficients, highest degree first), e.g.
+    ``3/2*x1**2 - x1*x2 + x2**2``; no sympy (start-up time)."""
+    terms = sorted(((m, c) for m, c in p.items() if c != 0), key=lambda t: (-sum(t[0]), tuple(-e for e in t[0])))
+    if not terms:
+        return "0"
+    out = []
+    for k, (m, c) in enumerate(terms):
+        factors = [v if e == 1 else f"{v}**{e}" for v, e in zip(p.variables, m, strict=True) if e]
+        magnitude = abs(c)
+        if factors:
+            text = "*".join(([format_rational(magnitude)] if magnitude != 1 else []) + factors)
+        else:
+            text = format_rational(magnitude)
+        sign = "-" if c < 0 else "+"
+        out.append((("-" if sign == "-" else "") + text) if k == 0 else f" {sign} {text}")
+    return "".join(out)
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -72,7 +91,8 @@ def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: floa
     start = time.perf_counter()
     options = RoaOptions(solver=SolverOptions(solver=solver, time_limit=time_limit, interface="direct"),
                          sos=SosOptions(multiplier_degree=loaded.multiplier_degree, single_program=True,
-                                        sign_symmetry=True, cap_low_degree=True), seed=seed,
+                                        sign_symmetry=True, cap_low_degree=True, closed_form_quadratic=True),
+                         seed=seed,
                          escalation_budget=budget)
     system, V = loaded.system, loaded.V
     fals = None
@@ -104,7 +124,7 @@ def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: floa
             return b
         return b if b is not None and b.upper_bound is not None and b.upper_bound < a.upper_bound else a
 
-    summary: dict = {"system": loaded.name, "file": loaded.path, "V": str(V.to_sympy()), "V_source": loaded.V_source,
+    summary: dict = {"system": loaded.name, "file": loaded.path, "V": polynomial_text(V), "V_source": loaded.V_source,
                      "solver": solver, "seed": seed, "assumptions": list(getattr(loaded, "assumptions", ()))}
     witness_json = None
     if search_degree is not None:
@@ -112,7 +132,7 @@ def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: floa
 
         found = search_lyapunov(system, V, search_degree, VSearchOptions(roa=options))
         V = found.V
-        summary.update({"V": str(V.to_sympy()), "V_source": f"searched (degree {search_degree})",
+        summary.update({"V": polynomial_text(V), "V_source": f"searched (degree {search_degree})",
                         "search": {"iterations": [{"level": lv, "volume": vol} for lv, vol in found.history],
                                    "volume_box": [list(b) for b in found.box]}})
     if loaded.level is not None:

@@ -12,7 +12,6 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 
 import numpy as np
-from scipy.optimize import linprog
 from scipy.spatial import ConvexHull, QhullError
 
 from proofs.polynomial import Monomial, monomials_up_to_degree
@@ -26,6 +25,8 @@ def minkowski_support(a: Iterable[Monomial], b: Iterable[Monomial]) -> set[Monom
 
 
 def _in_hull_lp(points: np.ndarray, query: np.ndarray) -> bool:
+    from scipy.optimize import linprog  # only for hulls the affine projection cannot settle (start-up time)
+
     k = points.shape[0]
     a_eq = np.vstack([points.T, np.ones((1, k))])
     b_eq = np.concatenate([query, [1.0]])
@@ -44,15 +45,36 @@ def half_newton_basis(support: Iterable[Monomial], nvars: int, max_half_degree: 
     doubled = np.array(candidates, dtype=float) * 2.0
     inside: list[bool]
     try:
-        if pts.shape[0] <= nvars:
-            raise QhullError("too few points")
-        hull = ConvexHull(pts)
-        # facets: normal . x + offset <= 0 inside
-        vals = doubled @ hull.equations[:, :-1].T + hull.equations[:, -1]
-        inside = list(np.all(vals <= 1e-9, axis=1))
+        inside = _in_hull_projected(pts, doubled)
     except (QhullError, ValueError):
         inside = [_in_hull_lp(pts, q) for q in doubled]
     return [m for m, ok in zip(candidates, inside, strict=True) if ok]
+
+
+def _in_hull_projected(pts: np.ndarray, queries: np.ndarray) -> list[bool]:
+    """Membership in conv(pts) by the hull's facets within the points' affine hull (a support on a hyperplane,
+    e.g. a form, is a lower-dimensional polytope): a query off that affine hull is outside; inside it, the
+    facets of the hull of the projected points decide (intervals in one dimension, equality in zero)."""
+    origin = pts[0]
+    spread = pts - origin
+    _, sing, vt = np.linalg.svd(spread, full_matrices=False)
+    rank = int(np.sum(sing > 1e-9 * max(1.0, float(sing[0]) if sing.size else 1.0)))
+    basis = vt[:rank].T  # orthonormal columns spanning the affine hull's directions
+    rel = queries - origin
+    coords = rel @ basis
+    off = np.linalg.norm(rel - coords @ basis.T, axis=1) > 1e-9
+    if rank == 0:
+        return list(~off & np.all(np.abs(rel) <= 1e-9, axis=1))
+    projected = spread @ basis
+    if rank == 1:
+        lo, hi = float(projected.min()), float(projected.max())
+        return list(~off & (coords[:, 0] >= lo - 1e-9) & (coords[:, 0] <= hi + 1e-9))
+    if projected.shape[0] <= rank:
+        raise QhullError("too few points")
+    hull = ConvexHull(projected)
+    # facets: normal . x + offset <= 0 inside
+    vals = coords @ hull.equations[:, :-1].T + hull.equations[:, -1]
+    return list(~off & np.all(vals <= 1e-9, axis=1))
 
 
 def prune_diagonal(basis: Sequence[Monomial], other_support: Iterable[Monomial]) -> list[Monomial]:

@@ -6,6 +6,7 @@ assembled certificate; any solver trouble or checker rejection gives INCONCLUSIV
 
 from __future__ import annotations
 
+import math
 import platform
 import sys
 import time
@@ -13,10 +14,13 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from fractions import Fraction
 
+import numpy as np
+
 from proofs.certificate import Certificate, Claim, FreeTerm, Identity, Provenance, SosTerm
 from proofs.checker import CheckResult, check_certificate
 from proofs.claims import Obligation, get_claim_kind
 from proofs.exact_psd import gram_polynomial, project_gram
+from proofs.polynomial import Polynomial
 from proofs.verdict import Verdict
 from verify.exact_rounding import significant_below
 from verify.solvers import SolverOptions, SolveStatus, clarabel_backend, scs_backend
@@ -33,7 +37,7 @@ from verify.sos.reductions import (
 
 __all__ = ["Timings", "ObligationAttempt", "CertificationResult", "obligation_data", "solve_obligation",
            "certify_claim", "provenance_for", "EPSILON_MAXIMIZE", "reduction_chain",
-           "equilibrium_shift"]
+           "equilibrium_shift", "quadratic_form_solution"]
 
 EPSILON_MAXIMIZE = "maximize"
 
@@ -136,6 +140,45 @@ def exact_identity(data: PsatzData, sol: RawSolution) -> RawSolution | None:
     return replace(sol, sos=sos)
 
 
+def quadratic_form_solution(data: PsatzData) -> RawSolution | None:
+    """The identity :math:`t - \\varepsilon e = z^T G z` over the linear monomials when the target and the margin
+    are quadratic forms and nothing else enters (no hypotheses, equalities or level): G is then unique, and
+    :math:`\\varepsilon` is half the smallest eigenvalue of :math:`t`'s matrix relative to :math:`e`'s, rounded
+    down; ``None`` when that does not apply or the form is not positive definite. (No SDP; the checker decides.)
+    """
+    if data.hypotheses or data.equalities or data.level_direction is not None or data.margin.is_zero():
+        return None
+    polys = (data.target, data.margin)
+    if any(sum(m) != 2 for p in polys for m, c in p.items() if c != 0):
+        return None
+    n = len(data.variables)
+    used = sorted({i for p in polys for m, c in p.items() if c != 0 for i in range(n) if m[i]})
+    basis = tuple(tuple(int(k == i) for k in range(n)) for i in used)
+
+    def matrix(p: Polynomial) -> list[list[Fraction]]:
+        out = [[Fraction(0)] * len(used) for _ in used]
+        for a, i in enumerate(used):
+            for b, j in enumerate(used):
+                mono = tuple(int(k == i) + int(k == j) for k in range(n))
+                out[a][b] = p.coefficient(mono) if i == j else p.coefficient(mono) / 2
+        return out
+
+    t, e = matrix(data.target), matrix(data.margin)
+    try:
+        lower = np.linalg.cholesky(np.array(e, dtype=float))
+        inv = np.linalg.inv(lower)
+        smallest = float(np.linalg.eigvalsh(inv @ np.array(t, dtype=float) @ inv.T).min())
+    except np.linalg.LinAlgError:
+        return None
+    if not smallest > 0:
+        return None
+    eps = Fraction(math.floor(smallest / 2 * 2**40), 2**40)
+    if eps <= 0:
+        return None
+    gram = tuple(tuple(t[a][b] - eps * e[a][b] for b in range(len(used))) for a in range(len(used)))
+    return RawSolution(eps, (("1", basis, gram),), ())
+
+
 def identity_from_solution(name: str, sol: RawSolution) -> Identity:
     return Identity(name, sol.epsilon, tuple(SosTerm(n, b, g) for n, b, g in sol.sos),
                     tuple(FreeTerm(n, p) for n, p in sol.free))
@@ -153,6 +196,11 @@ def solve_obligation(ob: Obligation, solver: SolverOptions, sos: SosOptions,
     """
     chain, data = reduction_chain(obligation_data(ob, None, n_states), state_scaling, shift)
     programs: list[ProgramResult] = []
+    if sos.closed_form_quadratic and ob.strict and epsilon == EPSILON_MAXIMIZE:
+        closed = quadratic_form_solution(data)
+        if closed is not None:
+            sol = chain.invert(closed, data.variables)
+            return ObligationAttempt(ob.name, identity_from_solution(ob.name, sol), ())
     if not ob.strict:
         eps = Fraction(0)
     elif isinstance(epsilon, Fraction):

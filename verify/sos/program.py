@@ -68,6 +68,9 @@ class SosOptions:
     cap_low_degree: bool = False
     sign_symmetry: bool = False  # block-diagonal Gram matrices by parity character (verify.sos.symmetry)
     single_program: bool = False  # strict obligations: one SDP (epsilon tied to the margin) instead of two
+    # a strict obligation "quadratic form >= eps * quadratic form" with no hypotheses has a unique Gram matrix
+    # over the linear monomials: take it (and eps from its smallest generalised eigenvalue) without an SDP
+    closed_form_quadratic: bool = False
     # "psd" (SOS: SDPs) or "dd" (DSOS: diagonally dominant Gram matrices, linear programs; the rounded
     # matrices go to the same exact PSD check)
     gram_cone: str = "psd"

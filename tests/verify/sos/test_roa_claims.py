@@ -161,8 +161,9 @@ def test_indefinite_V_is_never_certified():
 
 
 def test_roa_command_solves_without_cvxpy_or_ipopt_when_the_rays_bound_the_gap(tmp_path):
-    """Issue 13: `verify roa` hands its SDPs to Clarabel directly and runs IPOPT only when the sampled rays leave
-    a gap above 1 %; the level and the re-checked bound are those of the full search."""
+    """Issue 13: `verify roa` reads polynomial text without sympy, hands its SDPs to Clarabel directly and runs
+    IPOPT only when the sampled rays leave a gap above 1 %; the level and the re-checked bound are those of the
+    full search."""
     import subprocess
     import sys
 
@@ -174,7 +175,7 @@ def test_roa_command_solves_without_cvxpy_or_ipopt_when_the_rays_bound_the_gap(t
     assert "RC 0" in proc.stdout, proc.stderr
     loaded = set(next(x for x in proc.stdout.splitlines() if x.startswith("MODULES")).split(" ", 1)[1]
                  .strip("[]").replace("'", "").split(", "))
-    assert not loaded & {"cvxpy", "casadi"}, loaded & {"cvxpy", "casadi"}
+    assert not loaded & {"cvxpy", "casadi", "sympy"}, loaded & {"cvxpy", "casadi", "sympy"}
     summary = json.loads(out.read_text())
     assert summary["upper_bound_source"] == "sampled rays" and summary["gap"] <= 0.01
     assert 2.30 < summary["level_float"] <= summary["upper_bound"]
@@ -182,3 +183,40 @@ def test_roa_command_solves_without_cvxpy_or_ipopt_when_the_rays_bound_the_gap(t
     rc = roa_cmd.run(_args(EXAMPLES / "vanderpol.yaml", json_out=str(out), ipopt=True))
     both = json.loads(out.read_text())
     assert rc == 0 and both["upper_bound"] <= summary["upper_bound"] and both["timings"]["falsify"] > 0
+
+
+SYSTEM_TEXTS = [
+    (EXAMPLES / "vanderpol.yaml").read_text(),
+    (EXAMPLES / "pendulum.yaml").read_text(),
+    (EXAMPLES / "pendulum_nominal.yaml").read_text(),
+    "state: [x, y]\ndynamics: ['-(x - 1) + y^2/2 - y', '(x - 1)*y/4 - 2*y + 1/3*(x-1)^3']\nequilibrium: [1, 0]\n",
+    "state: [x, y]\ndynamics: ['-x + a*y', '-y - x^3*b']\nparameters: {a: [0.5, 1], b: [-0.1, 0.2]}\n",
+    "state: [th, w]\ndynamics: ['w', '-sin(th)*cos(th) - 2*w + 0.5*w^2']\nangles: [th]\nlevel: 0.5\n"
+    "lyapunov: '4*(1 - cos(th)) + sin(th)*w + w^2'\n",
+]
+
+
+@pytest.mark.parametrize("text", SYSTEM_TEXTS)
+def test_polynomial_text_is_read_without_sympy_into_the_same_system(text, monkeypatch):
+    """verify.system_file reads polynomial text directly (no sympy); the system, V (given or from the exact
+    Lyapunov equation) and options equal the sympy path's."""
+    import verify.system_file as system_file
+
+    direct = load_system_text(text, "S.yaml")
+    monkeypatch.setattr(system_file, "DIRECT", False)
+    reference = load_system_text(text, "S.yaml")
+    assert direct == reference
+
+
+def test_polynomial_text_of_V_parses_back_to_V():
+    from proofs.expr import parse_polynomial
+
+    for text in SYSTEM_TEXTS[:3]:
+        loaded = load_system_text(text, "S.yaml")
+        V = loaded.V
+        angles = {a.angle: (a.sin_name, a.cos_name) for a in loaded.system.angles}
+        shown = roa_cmd.polynomial_text(V)
+        assert parse_polynomial(shown, V.variables, angles) == V, shown
+    assert roa_cmd.polynomial_text(Polynomial.zero(("x",))) == "0"
+    x = Polynomial.variable(("x", "y"), "x")
+    assert roa_cmd.polynomial_text(-x * x * F(3, 2) + 1) == "-3/2*x**2 + 1"

@@ -268,3 +268,27 @@ def test_direct_interface_bounds_inequalities_and_larger_grams_match_cvxpy():
         results[name] = (first.objective, second.objective, second.values[s_cols[0]] + second.values[u])
     assert results["cvxpy"][0] == pytest.approx(4.0, abs=1e-5)
     assert results["direct"] == pytest.approx(results["cvxpy"], abs=1e-5)
+
+
+def test_quadratic_V_positive_needs_no_sdp_and_is_checked_exactly():
+    """A quadratic V's positivity identity V - eps |x|^2 = z^T G z has a unique Gram matrix: closed_form_quadratic
+    takes it (eps half the smallest relative eigenvalue, no SDP); the certificate is the checker's to accept,
+    and an indefinite form gets no closed form (the SDP then decides, and fails)."""
+    from verify.sos.certify import quadratic_form_solution
+
+    sos = SosOptions(closed_form_quadratic=True)
+    res = certify_claim(_vdp_claim(), SolverOptions(interface="direct"), sos, epsilons={"decrease": F(1, 10**6)})
+    assert res.verdict is Verdict.CERTIFIED and res.check.valid, res.reason
+    by_name = {a.name: a for a in res.attempts}
+    assert by_name["V_positive"].programs == () and by_name["decrease"].programs
+    ident = res.certificate.identity("V_positive")
+    assert 0 < ident.epsilon < 1  # V = 3/2 x1^2 - x1 x2 + x2^2: eigenvalues (5 -+ sqrt 5)/4 of |x|^2
+    v = ("x1", "x2")
+    x1, x2 = (Polynomial.variable(v, n) for n in v)
+    margin = x1 * x1 + x2 * x2
+    data = PsatzData("V_positive", v, x1 * x1 - x2 * x2, margin, (), ())
+    assert quadratic_form_solution(data) is None
+    cubic = PsatzData("V_positive", v, x1 * x1 + x2 * x2 * x2, margin, (), ())
+    assert quadratic_form_solution(cubic) is None  # not a form: the SDP's business
+    sol = quadratic_form_solution(PsatzData("V_positive", v, x1 * x1 * 4 + x2 * x2, margin, (), ()))
+    assert sol.epsilon == F(1, 2) and sol.sos[0][2] == ((F(7, 2), F(0)), (F(0), F(1, 2)))
