@@ -61,11 +61,12 @@ def _original_coordinates(system: SystemSpec) -> list[str]:
 
 @dataclass(frozen=True)
 class SampleOptions:
-    """Rays of :func:`sampled_roa_bound`: ``directions`` random unit directions (plus the axes), ``steps``
+    """Rays of :func:`sampled_roa_bound`: ``directions`` random unit directions (plus the axes; default 128 in
+    the plane, doubling per state to 512), ``steps``
     points per ray out to ``reach`` times the radius where V would reach ``level`` were it quadratic, then
     ``rounds`` rounds of directions around the best one and a bisection of its crossing."""
 
-    directions: int = 512
+    directions: int | None = None
     steps: int = 192
     reach: float = 3.0
     rounds: int = 3
@@ -151,14 +152,15 @@ def sampled_roa_bound(system: SystemSpec, V: Polynomial, level: float,
         vals = np.where(first >= 0, v_val.reshape(len(dirs), -1)[np.arange(len(dirs)), first], np.inf)
         return vals, np.where(first >= 0, t[np.maximum(first, 0)], np.inf), t[np.maximum(first - 1, 0)] * (first > 0)
 
-    dirs = rng.normal(size=(options.directions, n))
+    count = options.directions if options.directions is not None else min(512, 64 * 2 ** max(n - 1, 0))
+    dirs = rng.normal(size=(count, n))
     dirs = np.vstack([dirs, np.eye(n), -np.eye(n)])
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     vals, hi_r, lo_r = crossings(dirs, radius / options.steps, radius)
     best = int(np.argmin(vals))
-    spread = 2.0 / max(options.directions, 1) ** (1.0 / max(n - 1, 1)) if n > 1 else 0.0
+    spread = 2.0 / max(count, 1) ** (1.0 / max(n - 1, 1)) if n > 1 else 0.0
     for _ in range(options.rounds if n > 1 and np.isfinite(vals[best]) else 0):
-        near = dirs[best] + spread * rng.normal(size=(options.directions // 4, n))
+        near = dirs[best] + spread * rng.normal(size=(max(count // 4, 16), n))
         near /= np.linalg.norm(near, axis=1, keepdims=True)
         v2, h2, l2 = crossings(near, 0.5 * float(hi_r[best]), float(hi_r[best]))
         k = int(np.argmin(v2))

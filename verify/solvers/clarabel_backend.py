@@ -15,7 +15,7 @@ from verify.solvers.base import BackendResult, SolverOptions, SolveStatus
 if TYPE_CHECKING:
     import cvxpy as cp
 
-__all__ = ["STATUS_MAP", "solve", "version"]
+__all__ = ["STATUS_MAP", "solve", "solve_conic", "solve_conic_with_dual", "version"]
 
 STATUS_MAP: dict[str, SolveStatus] = {
     "Solved": SolveStatus.SOLVED,
@@ -46,6 +46,12 @@ def _settings(options: SolverOptions) -> dict[str, float]:
 
 def solve_conic(q, a_matrix, b, cones: list[tuple[str, int]],
                 options: SolverOptions) -> tuple[BackendResult, object | None]:
+    result, x, _ = solve_conic_with_dual(q, a_matrix, b, cones, options)
+    return result, x
+
+
+def solve_conic_with_dual(q, a_matrix, b, cones: list[tuple[str, int]],
+                          options: SolverOptions) -> tuple[BackendResult, object | None, object | None]:
     """Minimise :math:`q^T x` subject to :math:`A x + s = b`, :math:`s \\in K`, with Clarabel directly.
 
     Parameters
@@ -59,8 +65,9 @@ def solve_conic(q, a_matrix, b, cones: list[tuple[str, int]],
 
     Returns
     -------
-    (BackendResult, numpy.ndarray or None)
-        The primal solution only when the status is SOLVED.
+    (BackendResult, numpy.ndarray or None, numpy.ndarray or None)
+        The primal solution only when the status is SOLVED; the dual vector z when SOLVED or infeasible (then
+        a certificate: :math:`A^T z = 0`, :math:`b^T z < 0`, :math:`z \\in K^*`; :func:`solve_conic` drops it).
     """
     import clarabel
     import numpy as np
@@ -80,13 +87,14 @@ def solve_conic(q, a_matrix, b, cones: list[tuple[str, int]],
         raw_status = str(raw.status).split(".")[-1]
         status = STATUS_MAP.get(raw_status, SolveStatus.ERROR)
         x = np.asarray(raw.x, dtype=float) if status is SolveStatus.SOLVED else None
+        z = np.asarray(raw.z, dtype=float) if status in (SolveStatus.SOLVED, SolveStatus.INFEASIBLE) else None
         objective = float(raw.obj_val) if status is SolveStatus.SOLVED else None
         iterations, message = int(getattr(raw, "iterations", 0)), ""
     except (ValueError, ArithmeticError, RuntimeError, TypeError) as exc:
         raw_status, status, objective, iterations, message = "exception", SolveStatus.ERROR, None, None, str(exc)
-        x = None
+        x = z = None
     return BackendResult("clarabel", version(), status, raw_status, time.perf_counter() - start, iterations,
-                         objective, message), x
+                         objective, message), x, z
 
 
 def solve(problem: cp.Problem, options: SolverOptions) -> BackendResult:

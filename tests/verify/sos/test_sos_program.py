@@ -292,3 +292,38 @@ def test_quadratic_V_positive_needs_no_sdp_and_is_checked_exactly():
     assert quadratic_form_solution(cubic) is None  # not a form: the SDP's business
     sol = quadratic_form_solution(PsatzData("V_positive", v, x1 * x1 * 4 + x2 * x2, margin, (), ()))
     assert sol.epsilon == F(1, 2) and sol.sos[0][2] == ((F(7, 2), F(0)), (F(0), F(1, 2)))
+
+
+def test_half_newton_basis_matches_an_lp_on_random_supports():
+    """The exact integer tests, the Clarabel LP (Farkas functional re-checked in rationals) and the Qhull
+    fallback together decide 2 alpha in conv(N) as HiGHS' LP does, on forms (a hyperplane), supports in a
+    coordinate hyperplane and full-dimensional ones."""
+    import random
+
+    from scipy.optimize import linprog
+
+    from proofs.polynomial import monomials_up_to_degree
+
+    rng = random.Random(5)
+    for trial in range(60):
+        n, deg = rng.randint(1, 4), rng.choice([2, 4, 6])
+        support = set()
+        for _ in range(rng.randint(1, 12)):
+            if trial % 3 == 0:
+                e = [0] * n
+                for _ in range(deg):
+                    e[rng.randrange(n)] += 1
+            else:
+                e = [rng.randint(0, deg // 2 + 1) for _ in range(n)]
+                if trial % 3 == 2:
+                    e[0] = 0
+            support.add(tuple(e))
+        pts = np.array(sorted(support), dtype=float)
+        expected = []
+        for m in monomials_up_to_degree(n, deg // 2 + 1):
+            a_eq = np.vstack([pts.T, np.ones((1, len(pts)))])
+            res = linprog(np.zeros(len(pts)), A_eq=a_eq, b_eq=np.concatenate([2.0 * np.array(m), [1.0]]),
+                          bounds=(0, None), method="highs")
+            if res.status == 0:
+                expected.append(m)
+        assert half_newton_basis(support, n, deg // 2 + 1) == expected, (n, sorted(support))
