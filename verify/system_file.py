@@ -33,7 +33,7 @@ from hybrid.yaml_io import parse_yaml_mapping
 from proofs.certificate import AngleRecast, OriginalSystem, SystemSpec
 from proofs.exact_psd import ldl_psd
 from proofs.exceptions import PolynomialError
-from proofs.expr import parse_polynomial
+from proofs.expr import FUNCTION_NAMES, parse_polynomial
 from proofs.polynomial import Polynomial
 from proofs.recast import recast_dynamics, trig_to_polynomial
 
@@ -288,6 +288,8 @@ def _build_direct(model: _Model, where: str) -> LoadedSystem | None:
     if len(model.dynamics) != len(states):
         return None
     params, box, angles = _header(model)
+    if any(n in FUNCTION_NAMES or n in ("and", "or", "not") for n in list(states) + params):
+        return None  # a reserved word as a name: the sympy path refuses it in the grammar's words
     rec_states: list[str] = []
     for x in states:
         rec_states += [angles[x].sin_name, angles[x].cos_name] if x in angles else [x]

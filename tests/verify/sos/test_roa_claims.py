@@ -92,6 +92,8 @@ def test_system_file_examples_and_errors(tmp_path):
         "state: [x]\ndynamics: ['-x']\nangles: [z]": "angles",
         "state: [x]\ndynamics: ['-x']\nlyapunov: 'x^2 + q'": "lyapunov",
         "state: [theta]\ndynamics: ['-theta']\nangles: [theta]": "outside sin/cos",
+        "state: [sin]\ndynamics: ['-sin']": "reserved word",
+        "state: [x]\ndynamics: ['-x + exp(x) - 1']": "outside what formcert certifies",
         "[1, 2": "not valid YAML",
     }
     for text, where in cases.items():
