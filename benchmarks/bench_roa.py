@@ -7,7 +7,8 @@ raised while the level is > 1 % below the falsifier's bound). Printed: both leve
 and the time ratio current/baseline. The reference values are computed independently of the SOS code
 (ray search for planar systems, multi-start SLSQP for the pendulum, closed forms, the limit-cycle area by
 integration; the falsifier's re-checked bound where nothing better exists). Drake's
-``RegionOfAttraction`` runs beside when ``pydrake`` is importable.
+``RegionOfAttraction`` runs beside when ``pydrake`` is importable; whole processes against Drake (issue 13's
+<= 2x target, Drake in its own Python) are ``benchmarks/bench_roa_drake.py --drake-python PATH``.
 """
 
 from __future__ import annotations

@@ -9,8 +9,9 @@ Drake: Drake's side is ``benchmarks/drake_roa.py``, run by the other Python.
 
 The same question on both sides: the largest level of the same V (given for parrilo and the pendulum,
 otherwise ``x' S x`` with ``A' S + S A = -I``, both tools' default). Drake solves one SDP (two with a given
-V) and returns its floating-point level; formcert returns a level certified by the exact checker (in
-rationals, rounded below the SDP's level by at most 0.1 %), so its level is slightly lower.
+V: its SOS check of V, then the level program) and returns its floating-point level; formcert returns a
+level certified by the exact checker (in rationals, rounded below the SDP's level by at most 0.1 %), so its
+level is slightly lower.
 """
 
 from __future__ import annotations
@@ -62,7 +63,7 @@ def main() -> int:
     names = args.only or list(SYSTEMS)
     startup = statistics.median(_cpu([*_verify(), "--version"])[0] for _ in range(args.repeat))
     print(f"baseline: `verify --version` {startup:.3f} s CPU (median of {args.repeat} processes)")
-    header = f"{'problem':10s} {'formcert level':>15s} {'formcert s':>10s} {'/--version':>10s}"
+    header = f"{'problem':10s} {'formcert level':>15s} {'SDPs':>4s} {'formcert s':>10s} {'/--version':>10s}"
     if args.drake_python:
         header += f" {'Drake level':>12s} {'Drake s':>8s} {'ratio':>7s}"
     print(header)
@@ -77,7 +78,9 @@ def main() -> int:
             mine = statistics.median(runs)
             summary = json.loads(out.read_text(encoding="utf-8"))
             level = summary["level_float"]
-            row = f"{name:10s} {level if level is not None else float('nan'):15.7g} {mine:10.3f} {mine / startup:10.2f}"
+            sdps = (summary.get("reductions") or {}).get("programs", 0)
+            row = (f"{name:10s} {level if level is not None else float('nan'):15.7g} {sdps:4d} {mine:10.3f} "
+                   f"{mine / startup:10.2f}")
             if args.drake_python:
                 drake_runs = []
                 drake_level = float("nan")
