@@ -497,6 +497,8 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
         raise ValueError("per-copy references and ekf_copies need SimulationOptions(kernel='numba', integrator='rk4')")
     if fast:
         kern = KernelLoop(plan, sopts, times, substeps, h, N, P, use_ekf, references, reference_index, ekf_copies)
+        if not guard_pair:  # without range guards only the EKF reads the camera: the true-state copies skip it
+            kern.sensed = kern.use_est.copy()
         poses_st = poses.transpose(1, 2, 0)  # (R, 3, N), contiguous
 
     rec = options.record
@@ -533,9 +535,10 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
             if trig is None or k % 64 == 0:  # rotated forward between steps; refreshed to bound round-off
                 trig = (np.cos(poses[..., 2]), np.sin(poses[..., 2]))
             reading = observe_pairs(poses, plan.d, sensors, rng, sense_obs, sense_tgt, trig)
-        age = np.where(reading.detected, 0, age + 1)
-        last_range = np.where(reading.detected, reading.range,
-                              np.where(age > sopts.lost_after, np.inf, last_range))
+        if guard_pair:  # the guards' last seen ranges (nothing else reads them)
+            age = np.where(reading.detected, 0, age + 1)
+            last_range = np.where(reading.detected, reading.range,
+                                  np.where(age > sopts.lost_after, np.inf, last_range))
         values = {}
         for name, k_pair in guard_pair.items():
             values[name] = last_range[:, k_pair]
@@ -573,7 +576,8 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
                 # in place, = predict, update, forward and outputs_from_components
                 ekf_bank.step(X_est, P_est, vj, wj, d_pair, dt, q_diag, z_r, z_b, valid, Rm[0, 0], Rm[1, 1],
                               forward=eopts.forward_leader, outputs=est_buf, totals=ekf_totals)
-            est_out = tuple(a.reshape(P, N) for a in (*est_buf, X_est[3], X_est[4]))
+            if not fast:
+                est_out = tuple(a.reshape(P, N) for a in (*est_buf, X_est[3], X_est[4]))
             if rec or observer is not None:
                 x_est = X_est.reshape(5, P, N).transpose(2, 1, 0).copy()  # (N, P, 5)
 

@@ -133,6 +133,8 @@ class KernelLoop:
                     slot = prog.slot_l[f, c] if m == 0 else prog.slot_det[f, c]
                     self.items.append((f, ctrl.name, kind_name, int(slot), c))
         self._no_est, self._no_X = np.zeros((4, 1, 1)), np.zeros((5, 1, 1))
+        #: the copies whose camera readings something reads (the caller narrows it: EKF copies, no guards)
+        self.sensed = np.ones(N, dtype=np.bool_)
         self.C = self.S = None
 
     def clearance(self, poses_st):
@@ -143,7 +145,7 @@ class KernelLoop:
         return out
 
     def camera(self, poses_st, rng, sensors, observers, targets):
-        """:func:`sim.sensors.observe_pairs` (the same draws in the same order)."""
+        """:func:`sim.sensors.observe_pairs` (the same draws in the same order) for the copies in :attr:`sensed`."""
         from .sensors import CameraReading
 
         shape = (self.N, len(observers))
@@ -153,7 +155,7 @@ class KernelLoop:
         out_r, out_b, det = np.empty(shape), np.empty(shape), np.empty(shape, dtype=np.bool_)
         camera(poses_st, self.C, self.S, self.d, np.asarray(observers, dtype=np.int64),
                np.asarray(targets, dtype=np.int64), noise_r, noise_b, keep, float(sensors.r2),
-               float(sensors.range_noise), float(sensors.bearing_noise), out_r, out_b, det)
+               float(sensors.range_noise), float(sensors.bearing_noise), out_r, out_b, det, self.sensed)
         return CameraReading(out_r, out_b, det)
 
     def ekf(self, X_est, P_est, prev_vw, dt, q_diag, reading, Rm, forward, outputs, totals):

@@ -54,14 +54,21 @@ def _wrap(a):
 
 
 @_jit
+def _turn(delta):
+    """``(cos, sin)(delta)`` for ``|delta| < 0.5``: the Taylor series to ``delta^10`` (exact to 1e-13)."""
+    d2 = delta * delta
+    sin_d = delta * (1.0 - d2 * (1 / 6 - d2 * (1 / 120 - d2 * (1 / 5040 - d2 / 362880))))
+    cos_d = 1.0 - d2 * (0.5 - d2 * (1 / 24 - d2 * (1 / 720 - d2 * (1 / 40320 - d2 / 3628800))))
+    return cos_d, sin_d
+
+
+@_jit
 def _rotate(c0, s0, delta):
     """``(cos, sin)(theta0 + delta)`` from ``cos/sin(theta0)`` (:func:`sim.batch._rotate`)."""
     if not abs(delta) < 0.5:  # also NaN
         th = math.atan2(s0, c0) + delta
         return math.cos(th), math.sin(th)
-    d2 = delta * delta
-    sin_d = delta * (1.0 - d2 * (1 / 6 - d2 * (1 / 120 - d2 * (1 / 5040 - d2 / 362880))))
-    cos_d = 1.0 - d2 * (0.5 - d2 * (1 / 24 - d2 * (1 / 720 - d2 * (1 / 40320 - d2 / 3628800))))
+    cos_d, sin_d = _turn(delta)
     return c0 * cos_d - s0 * sin_d, s0 * cos_d + c0 * sin_d
 
 
@@ -70,14 +77,21 @@ def _rotate(c0, s0, delta):
 
 @_jit
 def camera(X, C, S, d, observers, targets, noise_r, noise_b, keep, r2, range_noise, bearing_noise,
-           out_r, out_b, out_det):
+           out_r, out_b, out_det, copy_on):
     """:func:`sim.sensors.observe_pairs` with the caller's draws; poses ``X`` are (R, 3, N), ``C, S`` (R, N).
 
-    ``noise_r, noise_b`` (N, K) standard normal, ``keep`` (N, K) bool; outputs (N, K).
+    ``noise_r, noise_b`` (N, K) standard normal, ``keep`` (N, K) bool; outputs (N, K), computed for the
+    copies with ``copy_on[n]`` (the others' readings, which nothing reads, are "not detected" at range 0).
     """
     N = X.shape[2]
     K = observers.shape[0]
     for n in range(N):
+        if not copy_on[n]:
+            for k in range(K):
+                out_det[n, k] = False
+                out_r[n, k] = 0.0
+                out_b[n, k] = 0.0
+            continue
         for k in range(K):
             o = observers[k]
             t = targets[k]
@@ -537,9 +551,13 @@ def sample_step(X, C, S, Xn, Cn, Sn, active, use_est, est, X_est, ref_tab, profi
     stage times ``t0, t0 + h/2, t0 + h`` of every substep for each input profile, ``held_tab``
     (substeps, 3, R) which robots are held then (stage 0 of substep 0 is the sample time). A copy with
     ``use_est`` holds its controls over the sample (the EKF loop, :class:`sim.batch._HeldRK4`), the
-    others re-evaluate the true-state controls at every stage (:func:`sim.batch._integrate`).
-    ``v, w`` (N, R) receive the sample's controls, ``dets`` (N, max(slots, 1)) the singularity measures,
-    ``totals`` (N,) the sum of new poses and controls (the NaN check). Tables: :meth:`sim.kernel_loop.Program.args`.
+    others re-evaluate the true-state controls at every stage (:func:`sim.batch._integrate`; at the first
+    stage, the sample's own state and time, they are the sample's controls). A held robot turns by the same
+    ``h/2 w`` and ``h w`` at the stages of every substep: the cosines and sines of those turns are taken once
+    per sample (the stage headings are the same sums as the numpy path's; their cosines differ by rounding,
+    ~1e-16 per step). ``v, w`` (N, R) receive the sample's controls, ``dets`` (N, max(slots, 1)) the
+    singularity measures, ``totals`` (N,) the sum of new poses and controls (the NaN check). Tables:
+    :meth:`sim.kernel_loop.Program.args`.
     """
     R = X.shape[0]
     N = X.shape[2]
@@ -551,6 +569,8 @@ def sample_step(X, C, S, Xn, Cn, Sn, active, use_est, est, X_est, ref_tab, profi
     kt = np.empty((4, R))
     uv = np.empty((2, R))  # the stage's inputs
     us = np.empty((2, R))  # the sample's controls
+    fixed = np.zeros(R, dtype=np.bool_)  # the robot's turn rate is held over the sample (EKF loop, not the reference)
+    turns = np.empty((4, R))  # then cos, sin of its turn over h/2 and over h
     for n in range(N):
         g = profile[n]
         for r in range(R):
@@ -568,6 +588,13 @@ def sample_step(X, C, S, Xn, Cn, Sn, active, use_est, est, X_est, ref_tab, profi
             w[n, r] = us[1, r]
             tot += us[0, r] + us[1, r]
         held_ref = held0[ref]
+        hold = use_est[n]
+        for r in range(R):  # a held turn rate w turns the robot by h/2 w and h w at every substep: turned once
+            wr = us[1, r]
+            fixed[r] = hold and r != ref and abs(h * wr) < 0.5
+            if fixed[r]:
+                turns[0, r], turns[1, r] = _turn(h / 2 * wr)
+                turns[2, r], turns[3, r] = _turn(h * wr)
         for sub in range(substeps):
             for r in range(R):
                 for m in range(5):
@@ -576,11 +603,16 @@ def sample_step(X, C, S, Xn, Cn, Sn, active, use_est, est, X_est, ref_tab, profi
                 tix = 0 if stage == 0 else (1 if stage < 3 else 2)
                 if stage > 0:  # the stage state: start + (h/2, h/2, h) x previous stage's rates
                     a = h / 2 if stage < 3 else h
+                    o = 0 if stage < 3 else 2
                     for r in range(R):
                         st[0, r] = st0[0, r] + a * kx[stage - 1, r]
                         st[1, r] = st0[1, r] + a * ky[stage - 1, r]
                         st[2, r] = st0[2, r] + a * kt[stage - 1, r]
-                        st[3, r], st[4, r] = _rotate(st0[3, r], st0[4, r], st[2, r] - st0[2, r])
+                        if fixed[r]:
+                            st[3, r] = st0[3, r] * turns[o, r] - st0[4, r] * turns[o + 1, r]
+                            st[4, r] = st0[4, r] * turns[o, r] + st0[3, r] * turns[o + 1, r]
+                        else:
+                            st[3, r], st[4, r] = _rotate(st0[3, r], st0[4, r], st[2, r] - st0[2, r])
                 if use_est[n]:
                     for r in range(R):
                         uv[0, r] = us[0, r]
@@ -591,6 +623,10 @@ def sample_step(X, C, S, Xn, Cn, Sn, active, use_est, est, X_est, ref_tab, profi
                     else:
                         uv[0, ref] = min(max(ref_tab[g, sub, tix, 0], -rob[1, ref]), rob[1, ref])
                         uv[1, ref] = min(max(ref_tab[g, sub, tix, 1], -rob[2, ref]), rob[2, ref])
+                elif sub == 0 and stage == 0:  # the sample's own state and time: the controls just computed
+                    for r in range(R):
+                        uv[0, r] = us[0, r]
+                        uv[1, r] = us[1, r]
                 else:
                     _controls(n, st, ref_tab[g, sub, tix, 0], ref_tab[g, sub, tix, 1], held_tab[sub, tix], active,
                               False, est, X_est, uv, None, order, itab, par, nav, ob_i, ob_f, ob_verts, rob, ref,
@@ -603,7 +639,11 @@ def sample_step(X, C, S, Xn, Cn, Sn, active, use_est, est, X_est, ref_tab, profi
                 st[0, r] = st0[0, r] + h / 6 * (kx[0, r] + 2 * kx[1, r] + 2 * kx[2, r] + kx[3, r])
                 st[1, r] = st0[1, r] + h / 6 * (ky[0, r] + 2 * ky[1, r] + 2 * ky[2, r] + ky[3, r])
                 st[2, r] = st0[2, r] + h / 6 * (kt[0, r] + 2 * kt[1, r] + 2 * kt[2, r] + kt[3, r])
-                st[3, r], st[4, r] = _rotate(st0[3, r], st0[4, r], st[2, r] - st0[2, r])
+                if fixed[r]:
+                    st[3, r] = st0[3, r] * turns[2, r] - st0[4, r] * turns[3, r]
+                    st[4, r] = st0[4, r] * turns[2, r] + st0[3, r] * turns[3, r]
+                else:
+                    st[3, r], st[4, r] = _rotate(st0[3, r], st0[4, r], st[2, r] - st0[2, r])
         for r in range(R):
             Xn[r, 0, n] = st[0, r]
             Xn[r, 1, n] = st[1, r]

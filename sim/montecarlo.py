@@ -344,7 +344,7 @@ def _simulate_chunk(formation, controller, poses0, references, group, region, go
 
     One batched simulation of ``2 n`` copies: copy ``k < n`` is run ``k`` in the true-state loop, copy
     ``n + k`` the same run with the EKF in the loop (``ekf_copies``); copy ``k`` drives the reference with
-    ``references[group[k]]``. The per-sample observer is one vectorised call over all copies.
+    ``references[group[k]]``. The scores are vectorised over all copies and over batches of samples.
     """
     names = [r.name for r in formation.robots]
     d = formation.robot(controller.robot).d
@@ -363,7 +363,7 @@ def _simulate_chunk(formation, controller, poses0, references, group, region, go
     n_steps = int(round(opts.duration * rate))
     window_start = n_steps - max(int(round(opts.settle_window * rate)), 1)
     acc_state = np.zeros((m, 3))
-    acc_err = np.zeros((m, 3))  # |v|, |w|, |heading| errors of the controller's first pair
+    acc_err = np.zeros((n, 3))  # |v|, |w|, |heading| errors of the EKF copies' first pair
     count = [0]
     first_leader = names.index(controller.leaders[0])
     j = names.index(controller.robot)
@@ -374,22 +374,45 @@ def _simulate_chunk(formation, controller, poses0, references, group, region, go
         robust_pair = ekf_pairs(formation).index((names.index(robust.leader), j))
         recorder = RobustRecorder(robust, names, controller.robot, d, robust_pair, n_steps, n, angular)
 
-    def observer(k, t, poses, est, active, v, w):
-        x_raw = relative_state(controller, poses, names, d)
-        if recorder is not None:
-            recorder.observe(k, poses, est, v, w, x_raw[n:])
-        x = _unwrap_near(x_raw, center, angular)
-        stayed[:] &= region.contains(x)
-        saturated[:] |= (np.abs(v[:, j]) >= v_lim) | (np.abs(w[:, j]) >= w_lim)
-        if k >= window_start:
-            acc_state[:] += x
+    # the scores are taken on batches of samples: the poses and the follower's inputs of up to `batch` samples
+    # are buffered and scored with one numpy call per quantity (per-sample calls on 2 n copies cost more in
+    # dispatch than in arithmetic); the settle window's sums are still added sample by sample, in order
+    batch = 32
+    buf_poses = np.empty((batch, m, len(names), 3))
+    buf_vw = np.empty((2, batch, m))
+    buf_k: list[int] = []
+    window: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def score():
+        b = len(buf_k)
+        x = _unwrap_near(relative_state(controller, buf_poses[:b], names, d), center, angular)  # (b, m, 3)
+        stayed[:] &= region.contains(x.reshape(b * m, 3)).reshape(b, m).all(axis=0)
+        saturated[:] |= ((np.abs(buf_vw[0, :b]) >= v_lim) | (np.abs(buf_vw[1, :b]) >= w_lim)).any(axis=0)
+        for r, k in enumerate(buf_k):
+            if k < window_start:
+                continue
+            acc_state[:] += x[r]
             count[0] += 1
             if goal_box is not None:
-                in_goal[:] &= goal_box.contains(x)
-            th = poses[:, first_leader, 2] - poses[:, j, 2]
-            acc_err[:, 0] += np.abs(est[:, pair, 3] - v[:, first_leader])
-            acc_err[:, 1] += np.abs(est[:, pair, 4] - w[:, first_leader])
-            acc_err[:, 2] += np.abs(wrap_angle(est[:, pair, 2] - th))
+                in_goal[:] &= goal_box.contains(x[r])
+            est_k, v_lead, w_lead = window.pop(k)
+            th = buf_poses[r, n:, first_leader, 2] - buf_poses[r, n:, j, 2]
+            acc_err[:, 0] += np.abs(est_k[:, 3] - v_lead)
+            acc_err[:, 1] += np.abs(est_k[:, 4] - w_lead)
+            acc_err[:, 2] += np.abs(wrap_angle(est_k[:, 2] - th))
+        buf_k.clear()
+
+    def observer(k, t, poses, est, active, v, w):
+        if recorder is not None:
+            recorder.observe(k, poses, est, v, w, relative_state(controller, poses[n:], names, d))
+        r = len(buf_k)
+        buf_poses[r] = poses
+        buf_vw[0, r], buf_vw[1, r] = v[:, j], w[:, j]
+        buf_k.append(k)
+        if k >= window_start:  # the EKF copies' estimates of the first leader, against its applied inputs
+            window[k] = (est[n:, pair].copy(), v[n:, first_leader].copy(), w[n:, first_leader].copy())
+        if len(buf_k) == batch or k == n_steps:
+            score()
 
     sim_opts = SimulationOptions(n_copies=m, seed=sim_seed, ekf=True, duration=opts.duration, record=False,
                                  fixed_controllers=_fixed_assignment(formation, controller),
@@ -410,7 +433,7 @@ def _simulate_chunk(formation, controller, poses0, references, group, region, go
                                       nf[n:])
     return ChunkSimulation(stayed_ideal=stayed[:n] & ~nf[:n], reached_ideal=reached_i & ~nf[:n],
                            final_ideal=final[:n], saturated_ideal=saturated[:n], stayed_ekf=stayed[n:] & ~nf[n:],
-                           reached_ekf=reached_e & ~nf[n:], errors_ekf=acc_err[n:] / max(count[0], 1),
+                           reached_ekf=reached_e & ~nf[n:], errors_ekf=acc_err / max(count[0], 1),
                            nonfinite=nf[:n] | nf[n:], final_ekf=final[n:], saturated_ekf=saturated[n:],
                            robust=robust_runs)
 

@@ -142,6 +142,20 @@ def test_ekf_copies_of_a_mixed_batch_are_the_all_ekf_runs():
     assert not mixed.nonfinite.any()
 
 
+def test_true_state_copies_of_a_mixed_batch_under_the_rules_are_the_all_true_state_runs():
+    """Under the switching rules the guards read every copy's camera: the true-state copies of a mixed batch
+    switch exactly as in a batch without the EKF (same draws); with fixed controllers they skip the camera."""
+    f = load_config(EXAMPLES / "three_robots.yaml")
+    poses0 = _perturbed(f, 4, seed=6)
+    opts = SimulationOptions(n_copies=4, seed=4, duration=4.0)
+    mixed = simulate(f, opts, poses0=poses0, ekf_copies=np.array([False, True, False, True]))
+    ideal = simulate(f, dataclasses.replace(opts, ekf=False), poses0=poses0)
+    assert ideal.event_counts["switches"] > 0
+    for n in (0, 2):
+        np.testing.assert_array_equal(mixed.poses[:, n], ideal.poses[:, n])
+        np.testing.assert_array_equal(mixed.active[:, n], ideal.active[:, n])
+
+
 def test_per_copy_options_are_refused_on_the_numpy_path():
     f = load_config(EXAMPLES / "three_robots.yaml")
     with pytest.raises(ValueError, match="kernel='numba'"):
