@@ -560,9 +560,10 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
         est_out = None
         x_est = None
         if use_ekf:
-            z_r = reading.range[:, :P].T.ravel()  # the first P sensed pairs are the EKF pairs, in order
-            z_b = reading.bearing[:, :P].T.ravel()
-            valid = reading.detected[:, :P].T.ravel()
+            if X_est is None or not fast:  # the kernel reads the camera arrays themselves
+                z_r = reading.range[:, :P].T.ravel()  # the first P sensed pairs are the EKF pairs, in order
+                z_b = reading.bearing[:, :P].T.ravel()
+                valid = reading.detected[:, :P].T.ravel()
             if X_est is None:
                 x0, P0 = ekf_mod.initial_state(np.stack([z_r, z_b], axis=-1), valid, v_prior, eopts)
                 X_est, P_est = ekf_mod.to_components(x0, P0)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["wrap_angle", "relative_geometry", "sbc_law", "ssc_law", "sdoc_law", "auton_navig_law"]
+__all__ = ["wrap_angle", "relative_geometry", "separation_state", "sbc_law", "ssc_law", "sdoc_law", "auton_navig_law"]
 
 
 _TWO_PI = 2.0 * np.pi
@@ -51,6 +51,18 @@ def relative_geometry(pose_i: np.ndarray, pose_j: np.ndarray, d_j):
     e = wrap_angle(th_i - th_j)
     gamma = wrap_angle(e + psi)
     return l, psi, gamma, e
+
+
+def separation_state(pose_i: np.ndarray, pose_j: np.ndarray, d_j, bearing: bool = True):
+    """``(l_ij, psi_ij, e_ij)`` of :func:`relative_geometry` (the same arithmetic) without ``gamma_ij``;
+    ``psi_ij`` is None unless ``bearing`` (it costs an ``arctan2`` per element: a Monte Carlo scores every
+    sample of every run with these)."""
+    th_i, th_j = pose_i[..., 2], pose_j[..., 2]
+    px = pose_j[..., 0] + d_j * np.cos(th_j) - pose_i[..., 0]
+    py = pose_j[..., 1] + d_j * np.sin(th_j) - pose_i[..., 1]
+    l = np.sqrt(px * px + py * py)
+    psi = wrap_angle(np.arctan2(py, px) - th_i) if bearing else None
+    return l, psi, wrap_angle(th_i - th_j)
 
 
 def sbc_law(l, psi, e, v_i, w_i, l_d, psi_d, k1, k2, d):

@@ -52,7 +52,7 @@ from .supervisor import SupervisorOptions
 __all__ = ["MonteCarloOptions", "ReferenceInputs", "ControllerSetup", "ChunkSpec", "ChunkPayload", "ChunkSimulation",
            "ChunkRuns", "montecarlo_chunk", "auto_chunk_size", "sampled_kind", "state_names",
            "equilibrium_heading_range", "default_region", "validity_box", "outer_region", "montecarlo_controllers",
-           "place_initial_states", "relative_state", "with_reference", "reproduce_alarm"]
+           "place_initial_states", "relative_state", "with_reference", "reproduce_alarm", "warm_up"]
 
 
 def sampled_kind(controller) -> SimKind:
@@ -571,6 +571,16 @@ def montecarlo_chunk(chunk: ChunkSpec, payload: ChunkPayload) -> ChunkRuns:
     return ChunkRuns(index=chunk.index, start=chunk.start, states=states, inside=inside, valid=valid,
                      from_outer=np.arange(size) >= n_in, poses0=poses0, group=group, profiles=tuple(profiles),
                      sim_seed=sim_seed, leader_states=tuple(leader_states.items()), simulation=simulation)
+
+
+def warm_up(formation: Formation) -> None:
+    """Load this process's compiled simulator code the way a chunk uses it (two copies, one with the EKF, for
+    two samples): a campaign's worker processes run it while the campaign is being prepared
+    (:meth:`verify.campaign.Executor.warm`)."""
+    opts = SimulationOptions(n_copies=2, duration=2 / formation.sensors.rate, record=False,
+                             fixed_controllers=formation.mode(formation.desired_mode).assignment)
+    simulate(formation, opts, references=[formation.reference], reference_index=np.zeros(2, dtype=np.int64),
+             ekf_copies=np.array([False, True]))
 
 
 def reproduce_alarm(formation: Formation, alarm: dict, duration: float | None = None):

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..controllers import relative_geometry, sbc_law, wrap_angle
+from ..controllers import relative_geometry, sbc_law, separation_state, wrap_angle
 from ..kernels import KIND_SBC
 from .base import SimKind
 
@@ -86,7 +86,7 @@ class SbcSim(SimKind):
 
     def relative_state(self, ctrl, poses, names, j, d):
         i = names.index(ctrl.leader)
-        l, psi, _, e = relative_geometry(poses[..., i, :], poses[..., j, :], d)
+        l, psi, e = separation_state(poses[..., i, :], poses[..., j, :], d)
         return np.stack([l, psi, e], axis=-1)
 
     def goal_test(self, ctrl, tol_l, tol_psi):

@@ -9,7 +9,7 @@ import numpy as np
 
 from hybrid.formation import ssc_point
 
-from ..controllers import relative_geometry, ssc_law
+from ..controllers import relative_geometry, separation_state, ssc_law
 from ..kernels import KIND_SSC
 from .base import SimKind
 
@@ -95,8 +95,8 @@ class SscSim(SimKind):
 
     def relative_state(self, ctrl, poses, names, j, d):
         i1, i2 = (names.index(n_) for n_ in ctrl.leaders)
-        l1, _, _, e = relative_geometry(poses[..., i1, :], poses[..., j, :], d)
-        l2, _, _, _ = relative_geometry(poses[..., i2, :], poses[..., j, :], d)
+        l1, _, e = separation_state(poses[..., i1, :], poses[..., j, :], d, bearing=False)
+        l2, _, _ = separation_state(poses[..., i2, :], poses[..., j, :], d, bearing=False)
         return np.stack([l1, l2, e], axis=-1)
 
     def goal_test(self, ctrl, tol_l, tol_psi):

@@ -12,7 +12,7 @@ import pytest
 from hybrid.config import load_config
 from hybrid.formation import CircleObstacle, PolygonObstacle
 from sim.batch import SimulationOptions, simulate
-from sim.controllers import relative_geometry, sbc_law, sdoc_law, ssc_law, wrap_angle
+from sim.controllers import relative_geometry, sbc_law, sdoc_law, separation_state, ssc_law, wrap_angle
 from sim.obstacles import nearest_obstacle, obstacle_distance
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
@@ -163,3 +163,16 @@ def test_sign_flipped_gain_does_not_converge():
     l_bad, _ = bad.separation("R1", "R2", 0.1)
     assert abs(l_good[-1, 0] - 0.6) < 0.02
     assert abs(l_bad[-1, 0] - 0.6) > 0.3
+
+
+def test_separation_state_is_relative_geometry_without_gamma():
+    rng = np.random.default_rng(11)
+    pose_i, pose_j = rng.uniform(-3, 3, (2, 7, 5, 3))
+    l, psi, _, e = relative_geometry(pose_i, pose_j, 0.1)
+    l2, psi2, e2 = separation_state(pose_i, pose_j, 0.1)
+    for a, b in ((l, l2), (psi, psi2), (e, e2)):
+        np.testing.assert_array_equal(a, b)
+    l3, none, e3 = separation_state(pose_i, pose_j, 0.1, bearing=False)
+    assert none is None
+    np.testing.assert_array_equal(l3, l)
+    np.testing.assert_array_equal(e3, e)

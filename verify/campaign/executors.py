@@ -179,6 +179,12 @@ class Executor(ABC):
     def session(self, fn: TaskFunction, payload: Any) -> Any:
         """Context manager yielding a :class:`Session` for ``fn`` and ``payload``."""
 
+    def warm(self, fn: Callable[..., Any] | None = None, *args: Any) -> None:  # noqa: B027 - optional
+        """Start the workers now and run ``fn(*args)`` once in each (imports, loading compiled code) while the
+        caller prepares its campaign, so that their start-up overlaps it. Nothing a chunk computes depends
+        on it; a failing ``fn`` is ignored (the task's own set-up reports real errors). A no-op where chunks
+        run in this process or on a cluster."""
+
     def close(self) -> None:  # noqa: B027 - executors without resources need not override it
         """Release worker processes / cluster connections; the executor cannot be used afterwards."""
 
@@ -244,6 +250,13 @@ def _pool_worker_main(conn: multiprocessing.connection.Connection) -> None:
         kind = message[0]
         if kind == "stop":
             return
+        if kind == "warm":  # Executor.warm: start-up work before the first task; its outcome is not reported
+            try:
+                fn, args = pickle.loads(message[1])
+                fn(*args)
+            except Exception:  # noqa: S110 - a warm-up is an optimisation: the task's set-up reports errors
+                pass
+            continue
         if kind == "setup":
             try:
                 task, setup_error = pickle.loads(message[1]), None
@@ -429,6 +442,26 @@ class ProcessPoolExecutor(Executor):
             self._discard(worker)  # every idle worker left is dead (killed, OOM): replace it
         if len(self._workers) >= self.workers:
             raise RuntimeError("all workers are busy; submit at most `capacity` chunks")
+        return self._start_worker()
+
+    def warm(self, fn: Callable[..., Any] | None = None, *args: Any) -> None:
+        if self._closed:
+            raise RuntimeError("this ProcessPoolExecutor has been closed")
+        while len(self._workers) < self.workers:
+            self._start_worker()
+        if fn is None:
+            return
+        try:
+            blob = pickle.dumps((fn, args), protocol=pickle.HIGHEST_PROTOCOL)
+        except Exception:  # noqa: S110 - nothing to warm with; the campaign's own pickling reports errors
+            return
+        for worker in self._workers:
+            try:
+                worker.conn.send(("warm", blob))
+            except (BrokenPipeError, EOFError, OSError):
+                pass  # a dead worker is replaced when a chunk needs it
+
+    def _start_worker(self) -> _PoolWorker:
         parent_conn, child_conn = self._context.Pipe(duplex=True)
         process = self._context.Process(
             target=_pool_worker_main, args=(child_conn,), name="formcert-campaign-worker", daemon=True

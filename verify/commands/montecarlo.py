@@ -113,11 +113,14 @@ def run(args) -> int:
     if args.chunk_size is not None and args.chunk_size < 1:
         raise MonteCarloInputError(f"--chunk-size {args.chunk_size}: must be positive")
     start = time.perf_counter()
-    with Progress(quiet=args.no_progress) as progress:
-        return _run(args, formation, start, progress, certified_mode, duration, warmup)
+    with Progress(quiet=args.no_progress) as progress, executor_from_args(args) as executor:
+        from sim.montecarlo import warm_up  # here, not at the top: importing sim loads numba (CLI start-up)
+
+        executor.warm(warm_up, formation)  # worker processes start while the regions are prepared
+        return _run(args, formation, start, progress, certified_mode, duration, warmup, executor)
 
 
-def _run(args, formation, start, progress, certified_mode: bool, duration: float, warmup: float) -> int:
+def _run(args, formation, start, progress, certified_mode: bool, duration: float, warmup: float, executor) -> int:
     from sim.certificate_regions import regions_from_directory
     from sim.kinds import sampled_kinds
     from sim.montecarlo import MonteCarloOptions, auto_chunk_size
@@ -151,8 +154,7 @@ def _run(args, formation, start, progress, certified_mode: bool, duration: float
              and (not args.controller or c.name in args.controller)]
     chunk = options.chunk_size or auto_chunk_size(args.runs)
     progress(f"Monte Carlo: {args.runs} runs per controller for {', '.join(names)} (chunks of {chunk})")
-    with executor_from_args(args) as executor:
-        result = run_montecarlo(formation, options, regions, setups, executor)
+    result = run_montecarlo(formation, options, regions, setups, executor)
     timings["montecarlo"] = time.perf_counter() - began
     progress(f"Monte Carlo done in {timings['montecarlo']:.1f} s")
     for r in result.reports:

@@ -365,3 +365,29 @@ def test_a_large_payload_is_shipped_once_and_gives_the_same_results(pool, dask_c
     for executor in (pool, dask_cluster):
         result = run_campaign(toy_monte_carlo, payload, 200, CHUNK_SIZE, SEED, executor, progress=False)
         assert np.array_equal(result.concatenate("noise"), expected.concatenate("noise"))
+
+
+def mark_warm(directory):
+    """A warm-up that leaves a trace of the process it ran in."""
+    Path(directory, f"warm-{os.getpid()}").touch()
+
+
+def fails_to_warm():
+    raise RuntimeError("a broken warm-up must not break the campaign")
+
+
+def test_warm_starts_every_worker_first_and_changes_no_result(tmp_path):
+    expected = reference()
+    with ProcessPoolExecutor(workers=2) as pool:
+        pool.warm(mark_warm, str(tmp_path))
+        assert len(pool._workers) == 2
+        pids = {w.process.pid for w in pool._workers}
+        warmed = run_campaign(toy_monte_carlo, {}, N_ITEMS, CHUNK_SIZE, SEED, pool, progress=False)
+        assert {w.process.pid for w in pool._workers} == pids  # the warmed workers ran the chunks
+        pool.warm(fails_to_warm)
+        again = run_campaign(toy_monte_carlo, {}, N_ITEMS, CHUNK_SIZE, SEED, pool, progress=False)
+    assert {p.name for p in tmp_path.iterdir()} == {f"warm-{pid}" for pid in pids}
+    assert_same_results(warmed, expected)
+    assert_same_results(again, expected)
+    InProcessExecutor().warm(mark_warm, str(tmp_path / "none"))  # in-process: nothing to start, nothing run
+    assert not (tmp_path / "none").exists()
