@@ -10,10 +10,8 @@ import sys
 import time
 from fractions import Fraction
 
-from proofs.certificate import write_certificate
-from proofs.claims import LevelClaimData
-from proofs.polynomial import format_rational
-from proofs.verdict import Verdict, check_witness
+# the trusted core (and numpy with it) is imported by the functions below, not here: `verify roa --help`
+# builds this module's parser and should start in a tenth of a second
 
 __all__ = ["add_parser", "run", "roa_report", "polynomial_text"]
 
@@ -21,6 +19,8 @@ __all__ = ["add_parser", "run", "roa_report", "polynomial_text"]
 def polynomial_text(p) -> str:
     """``p`` as an expression of the safe grammar (exact rational coefficients, highest degree first), e.g.
     ``3/2*x1**2 - x1*x2 + x2**2``; no sympy (start-up time)."""
+    from proofs.polynomial import format_rational  # see the note at the imports
+
     terms = sorted(((m, c) for m, c in p.items() if c != 0), key=lambda t: (-sum(t[0]), tuple(-e for e in t[0])))
     if not terms:
         return "0"
@@ -76,6 +76,9 @@ def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: floa
     level is not certified and the rays found no counterexample, or with ``ipopt``. Either bound is a
     re-checked witness.
     """
+    from proofs.certificate import write_certificate  # see the note at the imports
+    from proofs.polynomial import format_rational
+    from proofs.verdict import Verdict, check_witness
     from verify.falsify import FalsifyOptions, SampleOptions, falsify_roa, sampled_roa_bound
     from verify.roa import (
         RoaOptions,
@@ -202,11 +205,13 @@ def roa_report(loaded, solver: str = "clarabel", seed: int = 0, time_limit: floa
 
 def _claim(system, V, level: Fraction, power: int):
     from proofs.certificate import Claim
+    from proofs.claims import LevelClaimData
 
     return Claim("roa", system, LevelClaimData(V, level, power))
 
 
 def run(args: argparse.Namespace) -> int:
+    from proofs.verdict import Verdict  # see the note at the imports
     from verify.system_file import SystemFileError, load_system_file
 
     try:

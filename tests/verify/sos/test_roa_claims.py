@@ -222,3 +222,16 @@ def test_polynomial_text_of_V_parses_back_to_V():
     assert roa_cmd.polynomial_text(Polynomial.zero(("x",))) == "0"
     x = Polynomial.variable(("x", "y"), "x")
     assert roa_cmd.polynomial_text(-x * x * F(3, 2) + 1) == "-3/2*x**2 + 1"
+
+
+def test_roa_help_imports_neither_the_trusted_core_nor_numpy():
+    """`verify roa --help` builds the roa parser only (issue 13: --help in a tenth of a second)."""
+    import subprocess
+    import sys
+
+    code = ("import sys\nfrom verify.cli import build_parser\nbuild_parser('roa')\n"
+            "print('MODULES', sorted({m.split('.')[0] for m in sys.modules}))")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=False)
+    line = next(x for x in proc.stdout.splitlines() if x.startswith("MODULES"))
+    loaded = set(line.split(" ", 1)[1].strip("[]").replace("'", "").split(", "))
+    assert not loaded & {"proofs", "numpy", "scipy", "sympy", "lark"}, loaded & {"proofs", "numpy", "scipy", "sympy"}
