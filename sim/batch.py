@@ -71,6 +71,7 @@ class SimulationOptions:
     block_size: int | None = None  # copies per cache block of the hot loops (None: _DEFAULT_BLOCK); same results
     threads: int = 1  # threads sharing the blocks of the EKF and RK4 loops; same results
     kernel: str = "numba"  # "numba": the compiled sample loop (sim.kernels); "numpy": the reference array code
+    clearance: bool = True  # track min_clearance (else inf); the guards' obstacle distances are taken regardless
     supervisor: SupervisorOptions = field(default_factory=SupervisorOptions)
     ekf_options: ekf_mod.EKFOptions = field(default_factory=ekf_mod.EKFOptions)
 
@@ -104,7 +105,7 @@ class SimulationResult:
     event_counts: dict[str, int]
     nonfinite: np.ndarray  # (N,) bool: the copy hit NaN/inf and was frozen
     nonfinite_time: np.ndarray  # (N,) time of detection, NaN when never
-    min_clearance: np.ndarray  # (N, R) smallest signed obstacle distance of the controlled point
+    min_clearance: np.ndarray  # (N, R) smallest signed obstacle distance of the controlled point (inf: untracked)
     seed: int
     dt: float
     substeps: int
@@ -542,17 +543,17 @@ def simulate(formation: Formation, options: SimulationOptions | None = None, pos
         values = {}
         for name, k_pair in guard_pair.items():
             values[name] = last_range[:, k_pair]
-        if obstacles:
+        if obstacles and (options.clearance or needed_delta):
             delta = kern.clearance(poses_st) if fast else _obstacle_clearance(obstacles, poses, plan.d, trig)
-            if frozen.any():
+            if options.clearance and frozen.any():
                 min_clear = np.minimum(min_clear, np.where(frozen[:, None], np.inf, delta))
-            else:
+            elif options.clearance:
                 np.minimum(min_clear, delta, out=min_clear)
             if needed_delta:
                 delta_meas = delta + sensors.range_noise * rng.standard_normal(delta.shape)
                 for name in needed_delta:
                     values[name] = delta_meas[:, plan.index[name[len("delta_"):]]]
-        else:
+        elif not obstacles:
             for name in needed_delta:
                 values[name] = np.full(N, np.inf)
 

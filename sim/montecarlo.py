@@ -378,7 +378,7 @@ def _simulate_chunk(formation, controller, poses0, references, group, region, go
     # are buffered and scored with one numpy call per quantity (per-sample calls on 2 n copies cost more in
     # dispatch than in arithmetic); the settle window's sums are still added sample by sample, in order
     batch = 32
-    buf_poses = np.empty((batch, m, len(names), 3))
+    buf_poses = np.empty((len(names), 3, batch, m)).transpose(2, 3, 0, 1)  # each coordinate's block contiguous
     buf_vw = np.empty((2, batch, m))
     buf_k: list[int] = []
     window: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
@@ -416,7 +416,7 @@ def _simulate_chunk(formation, controller, poses0, references, group, region, go
 
     sim_opts = SimulationOptions(n_copies=m, seed=sim_seed, ekf=True, duration=opts.duration, record=False,
                                  fixed_controllers=_fixed_assignment(formation, controller),
-                                 supervisor=opts.supervisor, ekf_options=opts.ekf_options)
+                                 supervisor=opts.supervisor, ekf_options=opts.ekf_options, clearance=False)
     res = simulate(formation, sim_opts, poses0=np.concatenate([poses0, poses0]), observer=observer,
                    references=references, reference_index=np.concatenate([group, group]),
                    ekf_copies=np.arange(m) >= n)

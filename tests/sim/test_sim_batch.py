@@ -135,3 +135,18 @@ def test_block_size_and_threads_do_not_change_results():
             np.testing.assert_array_equal(other.mode_index, ref.mode_index)
             if ekf:
                 np.testing.assert_array_equal(other.estimates, ref.estimates)
+
+
+def test_untracked_clearance_changes_nothing_else():
+    """clearance=False leaves min_clearance at inf and every trajectory as it was, with the rules (whose
+    obstacle guard still reads the distances) and with fixed controllers (where nothing reads them)."""
+    f = _three()
+    poses0 = initial_poses(f, 3)
+    poses0[:, 1:, :2] += np.random.default_rng(2).uniform(-0.2, 0.2, (3, 2, 2))
+    for fixed in ((), (("R2", "SB12"), ("R3", "SB13"))):
+        opts = SimulationOptions(n_copies=3, seed=5, duration=3.0, fixed_controllers=fixed)
+        tracked = simulate(f, opts, poses0=poses0)
+        untracked = simulate(f, dataclasses.replace(opts, clearance=False), poses0=poses0)
+        np.testing.assert_array_equal(untracked.poses, tracked.poses)
+        np.testing.assert_array_equal(untracked.active, tracked.active)
+        assert np.isfinite(tracked.min_clearance).all() and np.isinf(untracked.min_clearance).all()
