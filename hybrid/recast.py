@@ -22,6 +22,8 @@ import sympy as sp
 from proofs.certificate import AngleRecast, OriginalSystem, SystemSpec
 from proofs.polynomial import Polynomial
 
+from .disk_cache import disk_cached
+
 __all__ = ["E", "S_E", "C_E", "STATES", "reduce_circles", "recast_polynomial", "polynomial_system"]
 
 #: the angle and its recast pair
@@ -57,6 +59,7 @@ def _recast(expr: sp.Expr, params: tuple[str, ...]) -> Polynomial:
 
 
 @lru_cache(maxsize=512)
+@disk_cached
 def recast_polynomial(expr: sp.Expr, params: tuple[str, ...]) -> Polynomial:
     """``expr`` (in ``e`` through sin/cos and the parameters) as an exact polynomial in ``(s_e, c_e, *params)``.
 

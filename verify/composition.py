@@ -26,6 +26,7 @@ from pathlib import Path
 from hybrid.formation import Formation
 from proofs.certificate import write_certificate
 from proofs.verdict import Verdict
+from verify.formation.cache import CertificationCache
 from verify.formation.domains import ControllerResult, DomainOptions, certify_controllers
 from verify.formation.kinds import certifier_of
 from verify.formation.kit import contains_goal
@@ -49,6 +50,9 @@ class CompositionOptions:
     run: bool = True  # decide the whole-run claim (verify.run_claim) and every transition obligation
     #: processes certifying the controllers of one wave of the cascade at once (same results for any number)
     workers: int = 1
+    #: a directory of earlier certifications (:mod:`verify.formation.cache`): loaded and re-checked when the
+    #: config, the options, the code and the packages are the same; None: always search
+    cache_dir: str | None = None
 
 
 @dataclass(frozen=True)
@@ -79,6 +83,8 @@ class CompositionReport:
     loops: dict[str, dict] = field(default_factory=dict)
     #: the whole-run claim (initial set, transitions, progress, separation), or None when not asked for
     run: object = None
+    #: how the controllers' certifications were obtained (:class:`verify.formation.cache.CacheUse`), None: no cache
+    cache: object = None
 
     @property
     def ok(self) -> bool:
@@ -173,7 +179,13 @@ def check_composition(formation: Formation, options: CompositionOptions | None =
     timings["guards"] = time.perf_counter() - t0
 
     t1 = time.perf_counter()
-    found = certify_controllers(formation, options.domains, progress=say, workers=options.workers)
+    cache = None
+    if options.cache_dir is None:
+        found = certify_controllers(formation, options.domains, progress=say, workers=options.workers)
+    else:
+        found, cache = CertificationCache(options.cache_dir).certify(
+            formation, options.domains,
+            lambda: certify_controllers(formation, options.domains, progress=say, workers=options.workers), say)
     controllers = _goal_inside_domain(found)
     timings["controllers"] = time.perf_counter() - t1
     loops = _loops(formation, controllers, options, say, timings)
@@ -236,7 +248,7 @@ def check_composition(formation: Formation, options: CompositionOptions | None =
     timings["total"] = time.perf_counter() - t0
     return CompositionReport(config, guards, controllers, prepares, tuple(required_pairs), paths, switched,
                              tuple(rows), timings, _reach_steps(formation, controllers, paths), loops,
-                             run)
+                             run, cache)
 
 
 def _loops(formation: Formation, controllers: dict, options: CompositionOptions, say, timings: dict) -> dict:
@@ -377,6 +389,7 @@ def report_to_json(report: CompositionReport, certificate_files: dict[str, str] 
         "certificates": [{"id": r.id, "verdict": r.verdict, "margin": r.margin, "required": r.required,
                           "files": _row_files(r.id, files)} for r in report.rows],
         "timings": report.timings,
+        "certification_cache": None if report.cache is None else report.cache.to_json(),
     }
 
 

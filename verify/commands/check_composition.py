@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 import textwrap
+from pathlib import Path
 
 # verify.composition (sympy, cvxpy, the formation search) is imported by run() and the formatters, never at
 # module level: `verify check-composition --help` builds this parser and must start in well under a second
@@ -51,7 +52,30 @@ def add_parser(subparsers):
     p.add_argument("--workers", type=int, default=1, metavar="N",
                    help="certify the independent controllers of each wave of the cascade on N forked processes "
                         "(default 1; the results do not depend on N)")
+    add_cache_arguments(p)
     return p
+
+
+def add_cache_arguments(p) -> None:
+    """``--cache DIR``: the certification cache of :mod:`verify.formation.cache`."""
+    p.add_argument("--cache", metavar="DIR", default=None,
+                   help="load the controllers' certifications from DIR when the config, options, code and package "
+                        "versions are those they were stored with (every certificate is re-checked by the exact "
+                        "checker on load), else certify them and store them there")
+
+
+def cache_dir(args) -> str | None:
+    """The ``--cache`` directory, checked (exit 2 when it cannot be one); None without the flag."""
+    directory = getattr(args, "cache", None)
+    if directory is None:
+        return None
+    path = Path(directory)
+    if path.exists() and not path.is_dir():
+        raise OutputError(f"{directory}: --cache: not a directory")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not path.exists() and not parent.is_dir():
+        raise OutputError(f"{directory}: --cache: directory {parent} does not exist")
+    return str(path)
 
 
 def _deg(x):
@@ -182,6 +206,7 @@ def check_outputs(args) -> None:
     """Every output path of the verb, checked before any work (exit 2, one line)."""
     check_output_file(args.json, "--json")
     check_output_dir(args.certificates, "--certificates")
+    cache_dir(args)
 
 
 def _format_run(run) -> list[str]:
@@ -252,7 +277,8 @@ def run(args) -> int:
     if args.workers < 1:
         raise InputError(f"--workers {args.workers}: must be at least 1")
     options = CompositionOptions(domains=DomainOptions(check_input_limits=args.check_input_limits),
-                                 switched=switched, seed=seed, sampled=not args.no_sampled, workers=args.workers)
+                                 switched=switched, seed=seed, sampled=not args.no_sampled, workers=args.workers,
+                                 cache_dir=cache_dir(args))
     with Progress(quiet=args.quiet) as progress:
         report = check_composition(formation, options, progress=progress, config=args.config)
     files = write_certificates(report, args.certificates) if args.certificates else {}

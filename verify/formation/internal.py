@@ -28,6 +28,7 @@ from functools import cache, lru_cache
 
 import sympy as sp
 
+from hybrid.disk_cache import disk_cached
 from hybrid.formation import SBC, SSC
 from hybrid.recast import STATES, E, polynomial_system, recast_polynomial, reduce_circles
 from proofs.certificate import SystemSpec
@@ -100,6 +101,7 @@ def _lambdified(e_dot: sp.Expr, params: tuple[str, ...]):
 
 
 @cache
+@disk_cached
 def _derived_sbc_w() -> sp.Expr:
     from hybrid.kinematics import sbc_linearization
 
@@ -107,6 +109,7 @@ def _derived_sbc_w() -> sp.Expr:
 
 
 @cache
+@disk_cached
 def _derived_sbc_v() -> sp.Expr:
     from hybrid.kinematics import sbc_linearization
 
@@ -114,6 +117,7 @@ def _derived_sbc_v() -> sp.Expr:
 
 
 @cache
+@disk_cached
 def _derived_ssc_w() -> sp.Expr:
     from hybrid.kinematics import ssc_linearization
 
@@ -121,6 +125,7 @@ def _derived_ssc_w() -> sp.Expr:
 
 
 @cache
+@disk_cached
 def _derived_ssc_v() -> sp.Expr:
     from hybrid.kinematics import ssc_linearization
 
@@ -150,6 +155,7 @@ def sbc_internal_model(ctrl: SBC, d: float, env: Envelope, box: OutputBox,
 
 
 @lru_cache(maxsize=128)
+@disk_cached
 def _sbc_symbolic(k1: Fraction, l_d: Fraction, d: Fraction, law_w, law_v):
     """The box-independent part of :func:`sbc_internal_model`: (e', v_follower, w_follower)."""
     w_law = law_w if law_w is not None else _derived_sbc_w()
@@ -180,6 +186,7 @@ def _sbc_symbolic(k1: Fraction, l_d: Fraction, d: Fraction, law_w, law_v):
 
 
 @lru_cache(maxsize=32)
+@disk_cached
 def _ssc_recast(k1: Fraction, d: Fraction, law_w: sp.Expr | None) -> tuple[sp.Expr, sp.Expr, sp.Expr]:
     """``(num, num_v, den)`` of the SSC laws in the recast parameters: ``w = num/den``, ``v = num_v/den``.
 
@@ -286,6 +293,7 @@ def sbc_joint_model(ctrl: SBC, d: float, leader_ctrl: SBC, d_leader: float, gran
 
 
 @lru_cache(maxsize=64)
+@disk_cached
 def _joint_symbolic(follower: tuple, leader_params: tuple, law_w, law_v):
     k1, l_d, d = follower
     v_l, w_l = _sbc_symbolic(*leader_params, law_w, law_v)[1:]
