@@ -96,6 +96,16 @@ class Polynomial:
         self._terms = clean
         self._hash: int | None = None
 
+    @classmethod
+    def _exact(cls, variables: tuple[str, ...], terms: dict[Monomial, Fraction]) -> Polynomial:
+        """The arithmetic's constructor: ``terms`` has exponent tuples of ``variables``' length and Fraction
+        coefficients already (they come from this class's own terms); only the zeros are dropped here."""
+        p = object.__new__(cls)
+        p._variables = variables
+        p._terms = {m: c for m, c in terms.items() if c}
+        p._hash = None
+        return p
+
     # ------------------------------------------------------------------ constructors
     @classmethod
     def zero(cls, variables: Sequence[str]) -> Polynomial:
@@ -173,12 +183,12 @@ class Polynomial:
         result = dict(self._terms)
         for m, c in other._terms.items():
             result[m] = result.get(m, Fraction(0)) + c
-        return Polynomial(self._variables, result)
+        return Polynomial._exact(self._variables, result)
 
     __radd__ = __add__
 
     def __neg__(self) -> Polynomial:
-        return Polynomial(self._variables, {m: -c for m, c in self._terms.items()})
+        return Polynomial._exact(self._variables, {m: -c for m, c in self._terms.items()})
 
     def __sub__(self, other: object) -> Polynomial:
         other = self._coerce(other)
@@ -198,13 +208,13 @@ class Polynomial:
             for m2, c2 in other._terms.items():
                 m = tuple(a + b for a, b in zip(m1, m2, strict=True))
                 result[m] = result.get(m, Fraction(0)) + c1 * c2
-        return Polynomial(self._variables, result)
+        return Polynomial._exact(self._variables, result)
 
     __rmul__ = __mul__
 
     def scale(self, factor: Fraction | int) -> Polynomial:
         factor = Fraction(factor)
-        return Polynomial(self._variables, {m: c * factor for m, c in self._terms.items()})
+        return Polynomial._exact(self._variables, {m: c * factor for m, c in self._terms.items()})
 
     def __pow__(self, exponent: int) -> Polynomial:
         if not isinstance(exponent, int) or exponent < 0:
@@ -240,7 +250,7 @@ class Polynomial:
                 mm = list(m)
                 mm[i] -= 1
                 result[tuple(mm)] = c * m[i]
-        return Polynomial(self._variables, result)
+        return Polynomial._exact(self._variables, result)
 
     def gradient(self, names: Sequence[str]) -> tuple[Polynomial, ...]:
         return tuple(self.diff(n) for n in names)
@@ -296,7 +306,7 @@ class Polynomial:
                 if e:
                     k *= di**e
             result[m] = k
-        return Polynomial(self._variables, result)
+        return Polynomial._exact(self._variables, result)
 
     def substitute(self, mapping: Mapping[str, Polynomial]) -> Polynomial:
         """Replace variables by polynomials (in the same variable tuple as the images)."""

@@ -193,7 +193,10 @@ def _margin(constraints, box) -> float:
     centre = {k: (lo + hi) / 2 for k, (lo, hi) in box.items()}
     worst = math.inf
     for c in constraints:
-        v = float(c.expr.subs({sp.Symbol(k, real=True): to_sympy(x) for k, x in centre.items()}))
+        # 30-digit floats, not the exact rationals: a reported number (the decision is the certificate's),
+        # and exact substitution into the nested square roots cost a second per relation
+        point = {s: sp.Float(float(centre[str(s)]), 30) for s in c.expr.free_symbols if str(s) in centre}
+        v = float(c.expr.xreplace(point))
         if c.lower is not None:
             worst = min(worst, v - float(c.lower))
         if c.upper is not None:
