@@ -587,6 +587,26 @@ def _positive_on_t_interval(coeffs: list[int], lo: Fraction, hi: Fraction) -> st
     return f"not positive at t = {mid}" if value <= 0 else None
 
 
+def _positive_on_t_vertices(vectors: list[list[int]], lo: Fraction, hi: Fraction) -> list[str | None]:
+    """:func:`_positive_on_t_interval` for many integer coefficient vectors of one length at once.
+
+    Descartes after the Moebius map (see :func:`positive_by_descartes`) in one exact ``fmpz_mat`` product; the
+    map of degree ``n`` is valid for every polynomial of degree at most ``n``, so trailing zero coefficients
+    need no trimming. A vector it does not settle is decided by :func:`_positive_on_t_interval`.
+    """
+    import flint
+
+    if not vectors:
+        return []
+    n = len(vectors[0]) - 1
+    rows = (_moebius(lo, hi, n) * flint.fmpz_mat([[v[i] for v in vectors] for i in range(n + 1)])).tolist()
+    out: list[str | None] = []
+    for j, v in enumerate(vectors):
+        settled = rows[0][j] > 0 and rows[n][j] > 0 and all(rows[i][j] >= 0 for i in range(n + 1))
+        out.append(None if settled else _positive_on_t_interval(list(v), lo, hi))
+    return out
+
+
 def angle_rate(system) -> Polynomial:
     """:math:`c\\,\\dot s - s\\,\\dot c`, which equals :math:`\\dot e` on the circle :math:`s^2 + c^2 = 1`."""
     a = system.angles[0]
@@ -654,8 +674,10 @@ class AngleIntervalClaim(ClaimKind):
                  ("lower", rate, data.lower_outer, data.lower_inner, "de/dt > 0"))
         for side, p, lo, hi, what in sides:
             form = _HalfAngleForm(p, a.sin_name, a.cos_name, system.parameters)
-            for k, (vertex, coeffs) in enumerate(form.all_vertices(system.parameter_box)):
-                why = _positive_on_t_interval(list(coeffs), lo, hi)
+            pairs = list(form.all_vertices(system.parameter_box))
+            verdicts = (_positive_on_t_vertices([list(c) for _, c in pairs], lo, hi) if BATCH_FLINT
+                        else (_positive_on_t_interval(list(c), lo, hi) for _, c in pairs))
+            for k, ((vertex, _), why) in enumerate(zip(pairs, verdicts, strict=True)):
                 if why:
                     where = ", ".join(f"{q}={format_rational(x)}"
                                       for q, x in zip(system.parameters, vertex, strict=True))

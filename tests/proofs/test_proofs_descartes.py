@@ -40,3 +40,31 @@ def test_descartes_respects_the_closed_interval():
     assert positive_by_descartes([-1, 0, 1], Fraction(101, 100), Fraction(2))
     # a double root inside: (t - 1/2)^2 + 0 is not positive on [0, 1]
     assert not positive_by_descartes([1, -4, 4], Fraction(0), Fraction(1))
+
+
+def test_the_batched_interval_test_agrees_with_the_one_by_one_test():
+    """``_positive_on_t_vertices`` (one fmpz_mat product, fixed width, trailing zeros kept) decides every vector
+    exactly as ``_positive_on_t_interval`` does, positive or not, and never calls a non-positive one positive."""
+    from proofs.formation_claims import _positive_on_t_interval, _positive_on_t_vertices
+
+    rng = random.Random(3)
+    positives = 0
+    for _ in range(60):
+        width = rng.randint(1, 8)
+        lo = Fraction(rng.randint(-10, 10), 7)
+        hi = lo + Fraction(rng.randint(1, 10), 5)
+        vectors = []
+        for _ in range(rng.randint(1, 30)):
+            v = [rng.randint(-20, 20) for _ in range(width)]
+            if rng.random() < 0.3:
+                v[-1] = 0  # trailing zeros: the batch keeps the width, the one-by-one test trims
+            if not any(v):
+                v[0] = 1
+            vectors.append(v)
+        batched = _positive_on_t_vertices(vectors, lo, hi)
+        for v, why in zip(vectors, batched, strict=True):
+            assert (why is None) == (_positive_on_t_interval(list(v), lo, hi) is None), (v, lo, hi)
+            if why is None:
+                positives += 1
+                assert _truly_positive(v, lo, hi), (v, lo, hi)
+    assert positives > 50
