@@ -26,6 +26,7 @@ pickles written atomically; as with any pickle store, the directory must be one 
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import importlib.util
@@ -33,6 +34,7 @@ import os
 import pickle
 import platform
 from collections.abc import Callable
+from fractions import Fraction
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -87,15 +89,23 @@ def _versions() -> str:
 
 
 def _spell(value) -> str:
-    """An unambiguous spelling of an argument: sympy objects by ``srepr``, containers element by element."""
-    if isinstance(value, tuple | list):
-        return f"{type(value).__name__}({', '.join(_spell(v) for v in value)})"
+    """An unambiguous spelling of an argument, or TypeError when there is none.
+
+    Only values whose spelling determines them are accepted: None, booleans, integers, floats (``repr`` is
+    exact), strings, Fractions, sympy objects (``srepr``: names *and* assumptions), and tuples, lists and
+    dataclasses of these, spelled field by field. Anything else (a lambda, an object printed by its address,
+    a container whose ``repr`` could merge two different values) is not cached.
+    """
+    if value is None or isinstance(value, bool | int | float | str | Fraction):
+        return f"{type(value).__name__}:{value!r}"
     if isinstance(value, sympy.Basic):
         return sympy.srepr(value)
-    text = repr(value)
-    if " at 0x" in text:  # an object spelled by its address (a lambda, a plain instance): no stable key
-        raise TypeError(f"no stable key for {text[:60]}")
-    return text
+    if isinstance(value, tuple | list):
+        return f"{type(value).__name__}({', '.join(_spell(v) for v in value)})"
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = ", ".join(f"{f.name}={_spell(getattr(value, f.name))}" for f in dataclasses.fields(value))
+        return f"{type(value).__module__}.{type(value).__qualname__}({fields})"
+    raise TypeError(f"no unambiguous spelling for a {type(value).__name__}")
 
 
 def derivation_key(function: Callable, args: tuple) -> str:

@@ -83,6 +83,25 @@ def test_off_and_unwritable_leave_results_alone(tmp_path, monkeypatch):
     assert _expanded(x, 6) == x**6 and len(CALLS) == 3
 
 
+def test_only_unambiguous_arguments_are_keys():
+    from dataclasses import dataclass
+
+    @dataclass(frozen=True)
+    class Law:
+        gain: Fraction
+        expr: object
+
+    x_real, x_plain = sp.Symbol("x", real=True), sp.Symbol("x")
+    # str() would spell both the same: the dataclass is spelled field by field, sympy with its assumptions
+    real_key = derivation_key(_expanded, (Law(Fraction(1), x_real),))
+    assert real_key != derivation_key(_expanded, (Law(Fraction(1), x_plain),))
+    assert derivation_key(_expanded, (1,)) != derivation_key(_expanded, (1.0,)) != derivation_key(_expanded, ("1",))
+    with pytest.raises(TypeError):
+        derivation_key(_expanded, ({"a": 1},))  # a dict: not a key
+    with pytest.raises(TypeError):
+        derivation_key(_expanded, (object(),))
+
+
 def test_an_argument_spelled_by_its_address_is_never_cached(root):
     calls = []
 
