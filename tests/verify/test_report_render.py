@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import replace
+from html import escape
 from pathlib import Path
 
 import yaml
@@ -54,3 +55,31 @@ def test_check_composition_accepts_both_call_forms(tmp_path):
     old = check_composition(formation, str(path), opts)
     assert [(r.id, r.verdict) for r in new.rows] == [(r.id, r.verdict) for r in old.rows]
     assert new.config == old.config == str(path)
+
+
+def test_the_sampled_loop_is_reported_at_the_configs_own_camera_rate(tmp_path):
+    """The report certifies the sampled, noisy loop as check-composition does and shows it beside the idealised
+    rows: T*, the period, the estimation bounds and the verdict, at the config's rate (here lowered to 2 Hz,
+    where no SBC follower is CERTIFIED), never a rate written into the page."""
+    data = yaml.safe_load((ROOT / "examples" / "sbc_experiment.yaml").read_text())
+    data["sensors"]["rate"] = 2.0
+    formation = load_config_text(yaml.safe_dump(data), "two_hertz.yaml")
+    report = build_report(formation, ReportOptions(bounds=False, simulate=False, montecarlo_runs=0),
+                          config="two_hertz.yaml")
+    loops = report.composition.loops
+    assert loops and all("sampled_loop" in x for x in loops.values())
+    out = write_report(report, tmp_path / "r")
+    html, md = out["html"].read_text(), out["markdown"].read_text()
+    shown = json.loads(out["json"].read_text())
+    for row in shown["controllers"]:
+        s = loops[row["controller"]]["sampled_loop"]
+        assert row["sampled_loop"]["verdict"] == s["verdict"] != "CERTIFIED"
+        assert row["sampled_loop"]["assumptions"]["sample_period_s"] == 0.5
+        assert escape(row["assumptions"]["leader_region"], quote=False) in html
+    for page in (html, md):
+        assert "The sampled, noisy loop" in page and "T = 500.00 ms (2 Hz)" in page
+        assert "2 Hz camera" in page and "30 Hz" not in page
+    assert 'data-id="sampled/SB12"' in html
+    skipped = build_report(formation, ReportOptions(bounds=False, simulate=False, montecarlo_runs=0, sampled=False),
+                           config="two_hertz.yaml")
+    assert all("sampled_loop" not in x for x in skipped.composition.loops.values())

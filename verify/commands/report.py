@@ -35,6 +35,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--no-bounds", action="store_true", help="skip the Theorem 2.1/2.2 bounds")
     p.add_argument("--no-simulation", action="store_true", help="skip the simulation")
     p.add_argument("--ignore-input-limits", action="store_true", help="certify the unsaturated loop")
+    p.add_argument("--no-sampled", action="store_true",
+                   help="skip the sampled-loop certificates (camera period, noise, estimated velocities) and T*")
     p.add_argument("--seed", type=int, default=None, help="seed (default: the config's)")
     p.add_argument("--quiet", action="store_true", help="no progress messages")
     return p
@@ -55,7 +57,7 @@ def run(args) -> int:
     options = ReportOptions(check_input_limits=not args.ignore_input_limits, bounds=not args.no_bounds,
                             simulate=not args.no_simulation, simulation_duration=args.duration,
                             montecarlo_runs=args.montecarlo, montecarlo_duration=args.montecarlo_duration,
-                            seed=args.seed)
+                            seed=args.seed, sampled=not args.no_sampled)
     with Progress(quiet=args.quiet) as progress:
         data = build_report(formation, options, progress=progress, config=args.config)
         written = write_report(data, out, progress=progress)

@@ -32,6 +32,9 @@ class ReportOptions:
         Simulated seconds per Monte Carlo run.
     seed : int or None
         Seed of the falsification searches, the simulation and the Monte Carlo (None: the config's).
+    sampled : bool
+        Also certify the sampled, noisy loop at the config's camera rate (T* per controller), as
+        ``verify check-composition`` does by default.
     """
 
     check_input_limits: bool = True
@@ -41,6 +44,7 @@ class ReportOptions:
     montecarlo_runs: int = 40
     montecarlo_duration: float = 15.0
     seed: int | None = None
+    sampled: bool = True
 
 
 @dataclass(frozen=True)
@@ -91,7 +95,7 @@ def build_report(formation: Formation, options: ReportOptions = ReportOptions(),
     say("composition check")
     comp = check_composition(formation, CompositionOptions(
         domains=DomainOptions(check_input_limits=options.check_input_limits),
-        switched=len(formation.modes) > 1, seed=seed), progress=say, config=config)
+        switched=len(formation.modes) > 1, seed=seed, sampled=options.sampled), progress=say, config=config)
     timings["composition"] = time.perf_counter() - t0
     bounds = ()
     if options.bounds:
@@ -158,6 +162,9 @@ def report_json(data: ReportData, certificate_files: dict[str, str] | None = Non
             "goal": None if r.goal is None else {"e_l": r.goal.e_l, "e_psi_deg": _deg(r.goal.e_psi),
                                                  "e_theta_deg": _deg(r.goal.e_theta_bound)},
             "certificates": {n: files.get(f"{r.controller}/{n}") for n, _ in r.certificates},
+            # what the row assumes, and (with ReportOptions.sampled) the sampled loop's verdict and T*
+            **{k: v for k, v in comp.loops.get(r.controller, {}).items()
+               if k in ("assumptions", "t_star", "sampled_loop")},
         } for r in comp.controllers.values()],
         "prepares": [{
             "robot": p.robot, "source": p.source, "target": p.target, "verdict": p.verdict.name,

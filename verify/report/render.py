@@ -38,23 +38,54 @@ def _num(x, spec=".4g"):
 
 
 def _assumptions(data: ReportData, r) -> str:
-    """What the controller's certificates assume, in words."""
+    """What the controller's certificates assume, in words (the idealised loop's row)."""
     a = data.formation.assumptions
     ctrl = data.formation.controller(r.controller)
-    leaders = ", ".join(ctrl.leaders) if getattr(ctrl, "leaders", ()) else ""
-    parts = [f"reference inputs v in [{a.V_min:g}, {a.V_max:g}] m/s, |w| <= {a.W_max:g} rad/s"]
-    if leaders and certifier_of(r.kind).cascade:
-        parts.append(f"leaders ({leaders}) in their certified goal sets")
-    if data.options.check_input_limits:
-        robot = data.formation.robot(r.robot)
-        lim = [f"v_max = {robot.v_max:g} m/s" if robot.v_max else None,
-               f"w_max = {robot.w_max:g} rad/s" if robot.w_max else None]
-        lim = [x for x in lim if x]
-        parts.append("inputs proved inside " + (", ".join(lim) if lim else "no limits (none configured)"))
+    stated = data.composition.loops.get(r.controller, {}).get("assumptions")
+    parts = []
+    if stated:  # the composition's own statement: the leader region and how saturation is handled
+        parts.append(f"leaders: {stated['leader_region']}")
+        parts.append(f"saturation {stated['saturation']}")
     else:
-        parts.append("unsaturated loop (input limits not checked)")
-    parts.append("continuous-time loop (the 30 Hz sampling of the simulation is not modelled)")
+        leaders = ", ".join(ctrl.leaders) if getattr(ctrl, "leaders", ()) else ""
+        parts.append(f"reference inputs v in [{a.V_min:g}, {a.V_max:g}] m/s, |w| <= {a.W_max:g} rad/s")
+        if leaders and certifier_of(r.kind).cascade:
+            parts.append(f"leaders ({leaders}) in their certified goal sets")
+        if data.options.check_input_limits:
+            robot = data.formation.robot(r.robot)
+            lim = [f"v_max = {robot.v_max:g} m/s" if robot.v_max else None,
+                   f"w_max = {robot.w_max:g} rad/s" if robot.w_max else None]
+            lim = [x for x in lim if x]
+            parts.append("inputs proved inside " + (", ".join(lim) if lim else "no limits (none configured)"))
+        else:
+            parts.append("unsaturated loop (input limits not checked)")
+    rate = data.formation.sensors.rate
+    parts.append(f"idealised loop: continuous-time law on the exact state and the exact leader velocities (the "
+                 f"{rate:g} Hz camera, its noise and the EKF are the sampled loop's, below)")
     return "; ".join(parts)
+
+
+def _ms(x) -> str:
+    return "-" if x is None else f"{x * 1e3:.2f}"
+
+
+def _sampled_rows(data: ReportData) -> list[dict]:
+    """One row per controller with a sampled-loop verdict (``check_composition(..., sampled=True)``)."""
+    rows = []
+    for name, loop in data.composition.loops.items():
+        s = loop.get("sampled_loop")
+        if s is None:
+            continue
+        a = s["assumptions"]
+        rows.append({"id": f"sampled/{name}", "cells": [
+            name, ("verdict", s["verdict"]), ("num", _ms(loop.get("t_star"))),
+            ("num", _ms(s.get("t_star_exact_state"))),
+            ("num", _ms(a["sample_period_s"])), ("num", _num(a["range_error_m"], "g")),
+            ("num", _num(a["bearing_error_deg"], ".2f")), ("num", _num(a["heading_error_deg"], ".2f")),
+            ("num", _num(a["leader_v_error_m_s"], "g")), ("num", _num(a["leader_w_error_rad_s"], "g")),
+            ("reason", f"{a.get('saturation', '')}; estimation bounds from {a.get('source', 'the config')}"),
+            ("reason", s.get("reason") or "-")]})
+    return rows
 
 
 def _sections(data: ReportData, files: dict[str, str], figures: dict[str, str]):
@@ -95,6 +126,18 @@ def _sections(data: ReportData, files: dict[str, str], figures: dict[str, str]):
     b.append(("table", (["controller", "robot", "kind", "verdict", "domain |e_l| [m]", "domain |e_psi| [deg]",
                          "domain |e_theta| [deg]", "goal |e_l| [m]", "goal |e_theta| [deg]",
                          "worst case found [deg]", "certificates", "reason", "assumptions"], rows)))
+    sampled = _sampled_rows(data)
+    if sampled:
+        period = 1.0 / f.sensors.rate
+        b.append(("h2", "The sampled, noisy loop"))
+        b.append(("p", f"The robots as the config runs them: the law held for one camera period T = "
+                       f"{period * 1e3:.2f} ms ({f.sensors.rate:g} Hz), computed from estimated poses and leader "
+                       "velocities whose errors stay inside the bounds below. T* is the largest period for which the "
+                       "controller's sampled-loop certificates hold (T* exact state: with exact measurements); a "
+                       "verdict other than CERTIFIED means the rows above hold only for the idealised loop."))
+        b.append(("table", (["controller", "verdict", "T* [ms]", "T* exact state [ms]", "T [ms]",
+                             "|range err| [m]", "|bearing err| [deg]", "|heading err| [deg]", "|v err| [m/s]",
+                             "|w err| [rad/s]", "assumptions", "reason"], sampled)))
     # prepares
     b.append(("h2", "Prepares relations and the certified run"))
     b.append(("img", (figures["prepares"], "prepares graph")))
