@@ -399,3 +399,28 @@ def test_robustness_map_of_three_axes(tmp_path, monkeypatch, kind):
     for panel in ("d = 0.05", "d = 0.1", "d = 0.7") if kind == "grid" else ("d in [",):
         assert panel in text
 
+
+
+def test_sampled_option_puts_t_star_and_the_sampled_verdict_in_the_table(tmp_path):
+    """``options: {sampled: true}``: every point also certifies the sampled, noisy loop at its own camera rate;
+    the table and sweep.json carry each controller's sampled verdict and T*, which no point exceeds its
+    period with when CERTIFIED (and at 2 Hz the one SBC follower is not CERTIFIED)."""
+    sweep = write_sweep(tmp_path / "rate.yaml", {
+        "name": "rate", "design": "grid", "parameters": {"rate": {"path": "sensors.rate", "values": [2.0, 100.0]}},
+        "options": CHEAP | {"sampled": True}})
+    out = tmp_path / "out"
+    assert main(["sweep", str(SBC), str(sweep), "--out", str(out), "--quiet"]) == 0
+    rows = read_table(out / "table.csv")
+    assert [r["rate"] for r in rows] == ["2.0", "100.0"]
+    slow, fast = rows
+    assert slow["sampled/SB12:verdict"] in ("INCONCLUSIVE", "REFUTED")
+    for r in rows:
+        if r["sampled/SB12:verdict"] == "CERTIFIED":
+            assert float(r["sampled/SB12:t_star"]) >= 1 / float(r["rate"]) - 1e-12
+    report = yaml.safe_load((out / "sweep.json").read_text())
+    assert [p["sampled_loop"][0]["controller"] for p in report["points"]] == ["SB12", "SB12"]
+    assert [p["sampled_loop"][0]["verdict"] for p in report["points"]] == [r["sampled/SB12:verdict"] for r in rows]
+    plain = write_sweep(tmp_path / "plain.yaml", tiny_design(parameters={"k1": {"path": "controllers.SB12.k1",
+                                                                                "values": [1.0]}}))
+    assert main(["sweep", str(SBC), str(plain), "--out", str(tmp_path / "p"), "--quiet"]) == 0
+    assert not any(c.startswith("sampled/") for c in read_table(tmp_path / "p" / "table.csv")[0])

@@ -290,8 +290,9 @@ def _composition_options(o: OptionsSpec) -> CompositionOptions:
     for name in ("max_leaves", "max_depth"):
         if getattr(o, name) is not None:
             prep[name] = getattr(o, name)
-    if o.switched is not None:
-        comp["switched"] = o.switched
+    for name in ("switched", "sampled"):
+        if getattr(o, name) is not None:
+            comp[name] = getattr(o, name)
     return CompositionOptions(domains=DomainOptions(**dom), prepares=PreparesOptions(**prep), **comp)
 
 

@@ -36,12 +36,24 @@ def table_columns(result: SweepResult) -> list[str]:
     cols += ["seconds", "error"]
     for rid in required_ids(result.points):
         cols += [f"{rid}:verdict", f"{rid}:margin"]
+    for name in sampled_controllers(result.points):
+        cols += [f"sampled/{name}:verdict", f"sampled/{name}:t_star"]
     return cols
+
+
+def sampled_controllers(points: tuple[PointResult, ...]) -> list[str]:
+    """Controllers with a sampled-loop verdict (the ``sampled`` option), in report order, over every point."""
+    seen: dict[str, None] = {}
+    for p in points:
+        for name, _, _ in getattr(p, "sampled", ()):  # a store written before the option has no such field
+            seen.setdefault(name, None)
+    return list(seen)
 
 
 def table_rows(result: SweepResult) -> list[dict[str, Any]]:
     """One dict per point, keyed by :func:`table_columns` (None where a value does not apply)."""
     ids = required_ids(result.points)
+    sampled = sampled_controllers(result.points)
     out = []
     for p in result.points:
         ran = p.status == "ok"
@@ -60,6 +72,10 @@ def table_rows(result: SweepResult) -> list[dict[str, Any]]:
         for rid in ids:
             verdict, margin = by_id.get(rid, (None, None))
             row[f"{rid}:verdict"], row[f"{rid}:margin"] = verdict, margin
+        loops = {name: (v, t) for name, v, t in getattr(p, "sampled", ())}
+        for name in sampled:
+            verdict, t_star = loops.get(name, (None, None))
+            row[f"sampled/{name}:verdict"], row[f"sampled/{name}:t_star"] = verdict, t_star
         out.append(row)
     return out
 
@@ -119,6 +135,8 @@ def sweep_to_json(result: SweepResult, versions: dict | None = None) -> dict:
                     "composition_seed": p.composition_seed,
                     "seconds": p.seconds if math.isfinite(p.seconds) else None,  # NaN: the worker died
                     "montecarlo": p.montecarlo,
+                    "sampled_loop": [{"controller": n, "verdict": v, "t_star": t}
+                                     for n, v, t in getattr(p, "sampled", ())],
                     "certificates": [{"id": rid, "verdict": v, "margin": m, "required": req}
                                      for rid, v, m, req in p.rows]} for p in result.points],
     }

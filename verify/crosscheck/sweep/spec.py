@@ -62,6 +62,8 @@ class OptionsSpec(_Strict):
     sound (the exact checker decides every certificate); they only find fewer or smaller ones."""
 
     switched: StrictBool | None = None
+    #: also certify the sampled, noisy loop at each point's camera rate (T* per controller in the table)
+    sampled: StrictBool | None = None
     check_input_limits: StrictBool | None = None
     grid: Annotated[StrictInt, Field(ge=20, le=1_000_000)] | None = None
     box_steps: Annotated[StrictInt, Field(ge=0, le=60)] | None = None
@@ -199,6 +201,9 @@ class PointResult:
         Monte Carlo summary (``runs``, ``seed``, ``alarms``, ``success_min``, per controller), or {}.
     seconds : float
         Wall time of the point on its worker.
+    sampled : tuple of (controller, verdict, t_star)
+        With the ``sampled`` option: each controller's sampled-loop verdict and its T* [s] (None: no period
+        certified), else ().
     """
 
     index: int
@@ -210,6 +215,7 @@ class PointResult:
     composition_seed: int | None = None
     montecarlo: dict = field(default_factory=dict)
     seconds: float = 0.0
+    sampled: tuple[tuple[str, str, float | None], ...] = ()
 
     def value(self, axis: str) -> float:
         return dict(self.values)[axis]
