@@ -25,12 +25,13 @@ from fractions import Fraction
 import numpy as np
 
 from proofs.certificate import Certificate, Claim
-from proofs.formation_claims import AngleIntervalData, vertices
+from proofs.formation_claims import AngleIntervalData
 from proofs.verdict import Verdict
 from verify.exact_rounding import near
 from verify.sos.certify import certify_claim
 
 from .internal import InternalModel
+from .vertex_scan import VertexScan, vertex_array
 
 __all__ = ["IntervalScan", "CertifiedInterval", "scan_interval", "certify_interval", "goal_interval"]
 
@@ -68,19 +69,20 @@ class CertifiedInterval:
 
 
 def _vertex_rates(model: InternalModel, es: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(min, max)`` over the box's vertices of ``e'`` at each ``e`` (the exact extremes: ``e'`` is multilinear)."""
-    f = model.e_dot_numeric()
-    verts = np.array([[float(x) for x in v] for v in vertices(model.box)])
+    """``(min, max)`` over the box's vertices of ``e'`` at each ``e`` (the exact extremes: ``e'`` is multilinear).
+
+    ``e'`` recast into ``(sin e, cos e, parameters)`` (:class:`VertexScan`): two matrix products per block of
+    vertices instead of the lambdified expression at every (angle, vertex) pair.
+    """
+    scan = VertexScan.of(model, model.e_dot, vertex_array(model))
+    factor = scan.angle_factor(es)
     lo = np.full(es.shape, np.inf)
     hi = np.full(es.shape, -np.inf)
-    block = max(1, 1_000_000 // max(len(es), 1))
-    for start in range(0, len(verts), block):
-        part = verts[start:start + block]
-        cols = [part[:, k][None, :] for k in range(part.shape[1])]
-        with np.errstate(all="ignore"):
-            vals = np.broadcast_to(f(es[:, None], *cols), (len(es), len(part)))
-        lo = np.minimum(lo, vals.min(axis=1))
-        hi = np.maximum(hi, vals.max(axis=1))
+    with np.errstate(all="ignore"):
+        for _, mono in scan.blocks(len(es)):
+            vals = factor @ mono
+            lo = np.minimum(lo, vals.min(axis=1))
+            hi = np.maximum(hi, vals.max(axis=1))
     return lo, hi
 
 

@@ -41,6 +41,7 @@ from .bands import goal_interval
 from .exact import to_fraction
 from .geometry import GoalSpec
 from .internal import E, Envelope, InternalModel, OutputBox
+from .vertex_scan import VertexScan, box_vertices, vertex_array
 
 __all__ = ["DomainOptions", "Region", "BandScan", "ControllerResult", "GoalBand", "reference_envelope",
            "VertexScan", "vertex_array", "exact_min_on_vertices", "scan_band", "orientation_level", "BAND_DEN",
@@ -181,68 +182,6 @@ def reference_envelope(formation: Formation) -> Envelope:
     return Envelope.from_floats(a.V_min, a.V_max, a.W_max)
 
 
-class VertexScan:
-    """An expression of ``e`` (through sin/cos) and the box parameters on an angle grid x every box vertex.
-
-    The expression is recast exactly as :math:`\\sum_{t,k} C_{tk}\\, s^{a_t} c^{b_t}\\, p^{\\alpha_k}`
-    (:func:`hybrid.recast.recast_polynomial`), so its values are two matrix products,
-    (angle grid x angle monomials) (angle monomials x parameter monomials) and then
-    (parameter monomials x vertices), done in cache-sized blocks of vertices.
-    """
-
-    #: grid x vertices elements per block (2 MiB of float64: the products stay in cache)
-    BLOCK = 1 << 18
-
-    def __init__(self, poly: Polynomial, verts: np.ndarray):
-        angles: dict[tuple, int] = {}
-        monos: dict[tuple, int] = {}
-        entries = []
-        for mono, coef in poly.items():
-            t = angles.setdefault(tuple(mono[:2]), len(angles))
-            k = monos.setdefault(tuple(mono[2:]), len(monos))
-            entries.append((t, k, float(coef)))
-        self.coef = np.zeros((max(len(angles), 1), max(len(monos), 1)))
-        for t, k, c in entries:
-            self.coef[t, k] += c
-        self.angle_exp = np.array(list(angles) or [(0, 0)], dtype=float)
-        self.param_exp = np.array(list(monos) or [(0,) * verts.shape[1]], dtype=float).reshape(-1, verts.shape[1])
-        self.verts = verts
-
-    @classmethod
-    def of(cls, model: InternalModel, expr, verts: np.ndarray):
-        return cls(model.polynomial(expr), verts)
-
-    def angle_factor(self, es: np.ndarray) -> np.ndarray:
-        """(grid x parameter monomials): the angle part of every parameter monomial's coefficient."""
-        s, c = np.sin(es)[:, None], np.cos(es)[:, None]
-        basis = s ** self.angle_exp[:, 0] * c ** self.angle_exp[:, 1]
-        return basis @ self.coef
-
-    def blocks(self, n_grid: int):
-        """``(start, parameter monomials x vertices of the block)`` over the vertices."""
-        step = max(1, self.BLOCK // max(n_grid, 1))
-        for start in range(0, len(self.verts), step):
-            part = self.verts[start:start + step]
-            mono = np.ones((len(self.param_exp), len(part)))
-            for i in range(part.shape[1]):
-                exps = self.param_exp[:, i]
-                if exps.any():
-                    mono *= part[:, i][None, :] ** exps[:, None]
-            yield start, mono
-
-
-def vertex_array(model: InternalModel) -> np.ndarray:
-    """The box's vertices (the order of :func:`proofs.formation_claims.vertices`) as floats."""
-    return _box_vertices(tuple(model.box)).copy()
-
-
-@lru_cache(maxsize=64)
-def _box_vertices(box) -> np.ndarray:
-    sides = [(float(lo),) if lo == hi else (float(lo), float(hi)) for lo, hi in box]
-    grids = np.meshgrid(*[np.array(s) for s in sides], indexing="ij")
-    return np.stack([g.ravel() for g in grids], axis=-1).reshape(-1, len(box))
-
-
 def exact_min_on_vertices(p: Polynomial, parameters: tuple[str, ...], box, fixed: dict[str, Fraction]) -> Fraction:
     """The smallest exact value of ``p`` over the box's vertices (the other variables at ``fixed``).
 
@@ -251,7 +190,7 @@ def exact_min_on_vertices(p: Polynomial, parameters: tuple[str, ...], box, fixed
     error of a few products per term), could still be the smallest. Same result as evaluating every vertex
     exactly, at a fraction of the cost.
     """
-    verts = _box_vertices(tuple(box))
+    verts = box_vertices(tuple(box))
     index = {q: k for k, q in enumerate(parameters)}
     values = np.zeros(len(verts))
     scale = np.zeros(len(verts))
