@@ -208,7 +208,7 @@ def exact_min_on_vertices(p: Polynomial, parameters: tuple[str, ...], box, fixed
 
 
 def scan_band(model: InternalModel, grid: int) -> BandScan:
-    """Scan dV/dt = sin(e) e' at every vertex of the parameter box (exact worst case for multilinear e').
+    r"""Scan dV/dt = sin(e) e' at every vertex of the parameter box (exact worst case for multilinear e').
 
     Parameters
     ----------
@@ -221,22 +221,103 @@ def scan_band(model: InternalModel, grid: int) -> BandScan:
     -------
     BandScan
         The first band of decrease (``inner``, ``outer``) and the vertices that bound it.
+
+    Notes
+    -----
+    Coarse to fine, with the result of the full grid: the worst case is evaluated at every 16th grid
+    point first; every vertex's ``dV/dt`` is Lipschitz in ``e`` with a constant ``L`` read off its recast
+    coefficients (:math:`\sum_t |A_t(p)|\,(a_t + b_t + 1)` for the terms :math:`A_t(p)\, s^{a_t} c^{b_t}`
+    of ``e'``, since :math:`|d(s^{a+1} c^b)/de| \le a + b + 1`), so the worst case between two evaluated
+    points lies within ``L`` times the distance of theirs. Only the points whose sign these bounds leave
+    open (near the band's ends) are evaluated, at every 4th point and then at every point; the decided
+    points keep their sign by a margin far above the rounding of the products. The band's ends and their
+    witness vertices are those of the full scan (:func:`scan_band_full`, the reference the tests compare).
     """
     es = np.linspace(math.pi / grid, math.pi * (1 - 1 / grid), grid)
     scan = VertexScan.of(model, model.e_dot, vertex_array(model))
+    mono = scan.monomials(scan.verts)
+    lipschitz = float(np.max(np.abs(scan.coef @ mono).T @ (scan.angle_exp.sum(axis=1) + 1.0)))
+    worst = np.full(grid, np.nan)
+    arg = np.full(grid, -1, dtype=int)
+
+    def evaluate(idx: np.ndarray) -> None:
+        idx = idx[np.isnan(worst[idx])]
+        if len(idx):
+            worst[idx], arg[idx] = _worst_on_vertices(scan, es[idx], mono)
+
+    evaluate(np.unique(np.r_[np.arange(0, grid, 16), grid - 1]))
+    sign = np.zeros(grid, dtype=int)  # -1: worst < 0, +1: worst >= 0, 0: not known yet
+    for stride in (4, 1):
+        sign = _signs(worst, es, lipschitz)
+        open_ = np.flatnonzero(sign == 0)
+        if not len(open_):
+            break
+        evaluate(open_[open_ % stride == 0] if stride > 1 else open_)
+    sign = _signs(worst, es, lipschitz)
+    good = sign < 0
+    if not good.any():
+        evaluate(np.array([grid - 1]))
+        return BandScan(math.pi, 0.0, (float(es[-1]), int(arg[-1])), None)
+    i1 = int(np.argmax(good))
+    rest = good[i1:]
+    i2 = i1 + (int(np.argmin(rest)) if not rest.all() else len(rest))
+    evaluate(np.array([i for i in (i1 - 1, i2) if 0 <= i < grid], dtype=int))
+    inner = float(es[i1 - 1]) if i1 > 0 else 0.0
+    outer = float(es[i2]) if i2 < len(es) else math.pi
+    w_in = (inner, int(arg[i1 - 1])) if i1 > 0 else None
+    w_out = (outer, int(arg[i2])) if i2 < len(es) else None
+    return BandScan(inner, outer, w_in, w_out)
+
+
+def _worst_on_vertices(scan: VertexScan, es: np.ndarray, mono_all: np.ndarray | None = None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Max over the vertices of ``max(sin(e) e'(e), sin(-e) e'(-e))`` at each ``e``, and the first vertex that
+    attains it (``mono``: the scan's monomials at every vertex, when already computed)."""
     worst = np.full(es.shape, -np.inf)
     arg = np.zeros(es.shape, dtype=int)
     g_pos = np.sin(es)[:, None] * scan.angle_factor(es)
     g_neg = np.sin(-es)[:, None] * scan.angle_factor(-es)
     rows = np.arange(len(es))
+    if mono_all is None:
+        blocks = scan.blocks(len(es))
+    else:
+        step = max(1, scan.BLOCK // max(len(es), 1))
+        blocks = ((start, mono_all[:, start:start + step]) for start in range(0, mono_all.shape[1], step))
     with np.errstate(all="ignore"):
-        for start, mono in scan.blocks(len(es)):
+        for start, mono in blocks:
             vals = np.maximum(g_pos @ mono, g_neg @ mono)
             best = vals.argmax(axis=1)
             top = vals[rows, best]
             better = top > worst
             worst = np.where(better, top, worst)
             arg = np.where(better, best + start, arg)
+    return worst, arg
+
+
+def _signs(worst: np.ndarray, es: np.ndarray, lipschitz: float) -> np.ndarray:
+    """-1 / +1 where the worst case is known negative / non-negative (evaluated, or bounded from the nearest
+    evaluated points on both sides), 0 where it is open."""
+    known = np.flatnonzero(~np.isnan(worst))
+    sign = np.zeros(len(es), dtype=int)
+    sign[known] = np.where(worst[known] < 0, -1, 1)
+    # far above the products' rounding (a few ulps of the largest term), so a bounded sign is the evaluated one
+    tol = 1e-9 * (1.0 + float(np.max(np.abs(worst[known]))))
+    pos = np.searchsorted(known, np.arange(len(es)))
+    left = known[np.clip(pos - 1, 0, len(known) - 1)]
+    right = known[np.clip(pos, 0, len(known) - 1)]
+    d_left, d_right = np.abs(es - es[left]), np.abs(es[right] - es)
+    upper = np.minimum(worst[left] + lipschitz * d_left, worst[right] + lipschitz * d_right)
+    lower = np.maximum(worst[left] - lipschitz * d_left, worst[right] - lipschitz * d_right)
+    bounded = np.isnan(worst)
+    sign[bounded & (upper < -tol)] = -1
+    sign[bounded & (lower > tol)] = 1
+    return sign
+
+
+def scan_band_full(model: InternalModel, grid: int) -> BandScan:
+    """:func:`scan_band` evaluated at every grid point (the reference of the coarse-to-fine scan)."""
+    es = np.linspace(math.pi / grid, math.pi * (1 - 1 / grid), grid)
+    worst, arg = _worst_on_vertices(VertexScan.of(model, model.e_dot, vertex_array(model)), es)
     good = worst < 0
     if not good.any():
         return BandScan(math.pi, 0.0, (float(es[-1]), int(arg[-1])), None)

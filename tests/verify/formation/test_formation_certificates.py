@@ -247,6 +247,30 @@ def test_a_tampered_input_limit_certificate_is_rejected(sb12):
     assert not check_certificate(certificate_from_json(data)).valid
 
 
+def test_coarse_to_fine_scan_equals_the_full_grid(three):
+    """scan_band (every 16th point, then only where the Lipschitz bounds leave the sign open) returns the band
+    ends and witness vertices of evaluating every grid point, on SBC models of several boxes and grids, on an
+    SSC model, and on boxes so large that the scan finds no band (the flipped-law and huge-box cases)."""
+    from verify.formation.internal import ssc_internal_model
+    from verify.formation.kit import scan_band_full
+
+    ctrl = three.controller("SB12")
+    models = [sbc_internal_model(ctrl, 0.1, reference_envelope(three), OutputBox(Fraction(e_l), Fraction(e_psi)))
+              for e_l, e_psi in ((Fraction(1, 100), Fraction(1, 100)), (Fraction(1, 10), Fraction(1, 5)),
+                                 (Fraction(9, 10), Fraction(3, 2)))]
+    env = Envelope.from_floats(0.45, 0.55, 0.1)
+    models.append(ssc_internal_model(three.controller("S13S23"), 0.1, env, env, OutputBox(Fraction(1, 50)),
+                                     ((2.7, 0.05), (3.7, 0.05)), (0.0, 0.05))[0])
+    seen_no_band = seen_band = False
+    for model in models:
+        for grid in (37, 500, 4000):
+            fast, full = scan_band(model, grid), scan_band_full(model, grid)
+            assert fast == full, (model.name, grid)
+            seen_band |= fast.ok
+            seen_no_band |= not fast.ok
+    assert seen_band and seen_no_band
+
+
 def test_ssc_scaled_inputs_are_the_simulators_law(three):
     """The SSC input bounds are claimed on D*v and D*w: they must be the simulator's law times D exactly."""
     from sim.controllers import relative_geometry, ssc_law
