@@ -261,38 +261,6 @@ class _HalfAngleForm:
             stack.extend(reversed(children))
 
 
-    def vertex_table(self, box) -> tuple[list[tuple[Fraction, ...]], list[list[int]]]:
-        """:meth:`all_vertices` as two lists (vertices, integer coefficient vectors), in the same order, the same
-        integers.
-
-        The multilinear form is a tensor with one axis of length 2 per parameter (degree 0 or 1 in it); a
-        vertex coordinate ``p/q`` acts on its axis as the row ``(q, p)``, so all vertices come out of one
-        exact contraction per parameter (numpy object arrays of Python integers: no rounding, no overflow),
-        instead of a walk over the ``2^m`` corners in the interpreter.
-        """
-        import math as _math
-
-        import numpy as np  # object arrays of Python integers only: numpy moves exact integers, never rounds
-
-        width = 2 * self.n + 1
-        m = len(box)
-        den = 1
-        for coeffs in self.parts.values():
-            for c in coeffs:
-                den = den * c.denominator // _math.gcd(den, c.denominator)
-        if any(e > 1 for pm in self.parts for e in pm):
-            raise ClaimError("not multilinear in the parameters")
-        table = np.zeros((2,) * m + (width,), dtype=object)
-        for pm, coeffs in self.parts.items():
-            table[pm] = [int(c * den) for c in coeffs]
-        choices = [(lo,) if lo == hi else (lo, hi) for lo, hi in box]
-        for k, xs in enumerate(choices):
-            rows = np.array([[x.denominator, x.numerator] for x in xs], dtype=object)
-            table = np.moveaxis(np.tensordot(rows, table, axes=([1], [k])), 0, k)
-        vectors = [[int(c) for c in row] for row in table.reshape(-1, width)]
-        return list(itertools.product(*choices)), vectors
-
-
 def positive_by_descartes(coeffs: list[int], lo: Fraction, hi: Fraction) -> bool:
     r"""True only if the integer polynomial (ascending ``coeffs``) is > 0 on the closed ``[lo, hi]``.
 
@@ -429,10 +397,10 @@ def _first_failure(form: _HalfAngleForm, box, lo2: Fraction, hi2: Fraction):
             if why:
                 return k, vertex, why
         return None
-    vertices, vectors = form.vertex_table(box)
-    for k, why in enumerate(_positive_vertices(vectors, lo2, hi2)):
+    pairs = list(form.all_vertices(box))
+    for k, why in enumerate(_positive_vertices([list(c) for _, c in pairs], lo2, hi2)):
         if why:
-            return k, vertices[k], why
+            return k, pairs[k][0], why
     return None
 
 
@@ -706,14 +674,10 @@ class AngleIntervalClaim(ClaimKind):
                  ("lower", rate, data.lower_outer, data.lower_inner, "de/dt > 0"))
         for side, p, lo, hi, what in sides:
             form = _HalfAngleForm(p, a.sin_name, a.cos_name, system.parameters)
-            if BATCH_FLINT:
-                vertices, vectors = form.vertex_table(system.parameter_box)
-                verdicts = _positive_on_t_vertices(vectors, lo, hi)
-            else:
-                pairs = list(form.all_vertices(system.parameter_box))
-                vertices = [v for v, _ in pairs]
-                verdicts = [_positive_on_t_interval(list(c), lo, hi) for _, c in pairs]
-            for k, (vertex, why) in enumerate(zip(vertices, verdicts, strict=True)):
+            pairs = list(form.all_vertices(system.parameter_box))
+            verdicts = (_positive_on_t_vertices([list(c) for _, c in pairs], lo, hi) if BATCH_FLINT
+                        else (_positive_on_t_interval(list(c), lo, hi) for _, c in pairs))
+            for k, ((vertex, _), why) in enumerate(zip(pairs, verdicts, strict=True)):
                 if why:
                     where = ", ".join(f"{q}={format_rational(x)}"
                                       for q, x in zip(system.parameters, vertex, strict=True))

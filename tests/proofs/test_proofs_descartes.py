@@ -68,31 +68,3 @@ def test_the_batched_interval_test_agrees_with_the_one_by_one_test():
                 positives += 1
                 assert _truly_positive(v, lo, hi), (v, lo, hi)
     assert positives > 50
-
-
-def test_vertex_table_equals_the_corner_walk():
-    """``_HalfAngleForm.vertex_table`` (one exact contraction per parameter) gives the vertices and the integer
-    vectors of ``all_vertices`` (the walk over the corners), in the same order, on random multilinear forms
-    with huge coefficients, degenerate box sides (lo == hi) and absent parameters."""
-    from proofs.formation_claims import _HalfAngleForm
-    from proofs.polynomial import Polynomial
-
-    rng = random.Random(11)
-    for trial in range(25):
-        m = rng.randint(0, 5)
-        params = tuple(f"p{i}" for i in range(m))
-        variables = ("s", "c", *params)
-        terms = {}
-        for _ in range(rng.randint(1, 12)):
-            mono = (rng.randint(0, 2), rng.randint(0, 2), *(rng.randint(0, 1) for _ in params))
-            terms[mono] = Fraction(rng.randint(-10**30, 10**30), rng.randint(1, 10**12))
-        form = _HalfAngleForm(Polynomial(variables, terms), "s", "c", params)
-        box = []
-        for _ in params:
-            lo = Fraction(rng.randint(-50, 50), rng.randint(1, 9))
-            box.append((lo, lo) if rng.random() < 0.25 else (lo, lo + Fraction(rng.randint(1, 40), rng.randint(1, 9))))
-        walked = list(form.all_vertices(box))
-        vertices, vectors = form.vertex_table(box)
-        assert vertices == [v for v, _ in walked], trial
-        assert vectors == [list(c) for _, c in walked], trial
-        assert all(type(x) is int for v in vectors for x in v)
