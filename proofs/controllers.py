@@ -39,6 +39,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from fractions import Fraction
+from functools import lru_cache
 from typing import Any
 
 from proofs.controller_base import (
@@ -428,7 +429,7 @@ def derive_ssc(spec: SscSpec) -> DerivedSystem:
 
 def check_controller(spec: ControllerSpec, system) -> tuple[list[str], DerivedSystem | None]:
     """Failures (empty: the claim's system is the closed loop of ``spec``) and the derived system."""
-    derived = spec.derive()
+    derived, mine = _derived(spec)
     if derived.failures:
         return [f"controller {spec.name}: {why}" for why in derived.failures], None
     if system.states != STATES or system.parameters != derived.parameters:
@@ -448,8 +449,7 @@ def check_controller(spec: ControllerSpec, system) -> tuple[list[str], DerivedSy
             which = c_name if s_name is None else f"({c_name}, {s_name})"
             failures.append(f"controller {spec.name}: the box of {which} does not contain the arc "
                             f"{float(centre):.9g} +- {float(half):.6g} rad")
-    theirs = tuple(normal_form(reduce_circle(p, *STATES), spec) for p in system.dynamics)
-    mine = tuple(normal_form(reduce_circle(p, *STATES), spec) for p in derived.dynamics)
+    theirs = _normal_dynamics(tuple(system.dynamics), spec.circle_pairs)
     factor = _positive_factor(theirs, mine) if derived.up_to_positive_factor else Fraction(1)
     for k, (m, t) in enumerate(zip(mine, theirs, strict=True)):
         if factor is None or t != m.scale(factor):
@@ -458,6 +458,37 @@ def check_controller(spec: ControllerSpec, system) -> tuple[list[str], DerivedSy
     for condition in derived.positive if not failures else ():
         failures.extend(positive_on_box(spec.name, condition, box))
     return failures, derived
+
+
+def _derived(spec: ControllerSpec) -> tuple[DerivedSystem, tuple[Polynomial, ...]]:
+    """``spec.derive()`` and its dynamics in normal form, computed once per spec (a controller's domain,
+    goal, limit and envelope certificates share theirs); a spec that is not hashable is derived each time."""
+    try:
+        return _derived_cached(spec)
+    except TypeError:  # an unhashable spec field: no cache, the same result
+        return _derive_and_normalise(spec)
+
+
+def _derive_and_normalise(spec: ControllerSpec) -> tuple[DerivedSystem, tuple[Polynomial, ...]]:
+    derived = spec.derive()
+    if derived.failures:
+        return derived, ()
+    return derived, _normal_dynamics(tuple(derived.dynamics), spec.circle_pairs)
+
+
+_derived_cached = lru_cache(maxsize=256)(_derive_and_normalise)
+
+
+@lru_cache(maxsize=1024)
+def _normal_dynamics(dynamics: tuple[Polynomial, ...], pairs: tuple[tuple[str, str], ...]) -> tuple[Polynomial, ...]:
+    """Each component reduced modulo the state circle and every parameter circle pair (pure, cached)."""
+    out = []
+    for p in dynamics:
+        p = reduce_circle(p, *STATES)
+        for s_name, c_name in pairs:
+            p = reduce_circle(p, s_name, c_name)
+        out.append(p)
+    return tuple(out)
 
 
 def _positive_factor(theirs, mine) -> Fraction | None:
