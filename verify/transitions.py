@@ -472,10 +472,13 @@ def _refute_in_region(formation, results, robot, source, target, assignment, gua
     X, Y = np.meshgrid(xs, xs)
     X, Y = X.ravel(), Y.ravel()
     table = measurements(formation.robots)
+    # only what the two guards read (a constant guard reads nothing: one array still gives it its shape)
+    read = set(getattr(g_a, "variables", ())) | set(getattr(g_b, "variables", ()))
+    wanted = [m for m in set(table.values()) if m.name in read] or list(set(table.values()))[:1]
 
     def values(px, py):
         out = {}
-        for m in set(table.values()):
+        for m in wanted:
             if m.kind == "delta":
                 out[m.name] = np.full(px.shape, np.inf)
             elif m.robots[1] == robot and m.robots[0] in lead_xy:
