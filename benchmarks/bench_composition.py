@@ -7,8 +7,9 @@ Every figure is a ratio against a baseline measured in the same process:
 * the 3-robot run with ``workers=2`` (each wave of the cascade on two forked processes) against the same run
   on one process (wall time);
 * the vertex scans (``scan_band``: the orientation error's decrease at every vertex of the parameter box
-  over the angle grid) are re-timed on the largest scans of the 3-robot run against the reference
-  implementation they replaced (the sympy-lambdified expression evaluated on the grid x vertex array).
+  over the angle grid) are re-timed on the largest scans of the 3-robot run against the implementations
+  they replaced: every grid point by matrix products (``scan_band_full``) and the sympy-lambdified
+  expression evaluated on the grid x vertex array.
 
 Wall and CPU (process) time and the peak resident memory are printed. Run:
 ``.venv/bin/python benchmarks/bench_composition.py [--three-only]`` (no assertions on times).
@@ -63,18 +64,22 @@ def reference_scan(model, grid: int):
 def scan_ratio(calls) -> None:
     """Matrix-product scans against the reference on the recorded calls (same grid, same vertices)."""
     calls = sorted(calls, key=lambda c: -len(vertices(c[0].box)))[:8]
-    new = ref = 0.0
+    new = full = ref = 0.0
     for model, grid in calls:
         c0 = time.process_time()
         kit.scan_band(model, grid)
         new += time.process_time() - c0
+        c0 = time.process_time()
+        kit.scan_band_full(model, grid)
+        full += time.process_time() - c0
         c0 = time.process_time()
         reference_scan(model, grid)
         ref += time.process_time() - c0
     sizes = [len(vertices(m.box)) * g for m, g in calls]
     print(f"vertex scans ({len(calls)} largest of the 3-robot run, {min(sizes):,}-{max(sizes):,} grid x vertex "
           f"points): matrix products {new:.2f} s CPU, lambdified reference {ref:.2f} s CPU, "
-          f"speed-up {ref / max(new, 1e-9):.1f}x")
+          f"speed-up {ref / max(new, 1e-9):.1f}x; coarse to fine against every grid point (scan_band_full, "
+          f"{full:.2f} s CPU): {full / max(new, 1e-9):.1f}x")
 
 
 def main() -> None:
