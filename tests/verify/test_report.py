@@ -93,7 +93,9 @@ def test_page_in_a_real_browser(report_dir, browser):
     assert page.text_content("#composition-verdict") == data["composition"]
     # the backchain and the assumptions are on the page in full
     body = page.text_content("body")
-    assert "leaders (R1) in their certified goal sets" in body
+    for c in data["controllers"]:  # each row's own statement of what it assumes (the composition's)
+        assert c["assumptions"]["leader_region"] in body and c["assumptions"]["saturation"] in body
+    assert "Hz camera" in body
     page.close()
 
 

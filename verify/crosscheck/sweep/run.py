@@ -49,7 +49,7 @@ def evaluate_point(chunk, payload: SweepPayload) -> PointResult:
         mc_seed = int(chunk.seed_sequence().generate_state(1)[0])
         montecarlo = _montecarlo(formation, report, payload.montecarlo_runs, payload.montecarlo_duration, mc_seed)
     sampled = tuple((name, loop["sampled_loop"]["verdict"], loop.get("t_star"))
-                    for name, loop in report.loops.items() if loop.get("sampled_loop") is not None)
+                    for name, loop in getattr(report, "loops", {}).items() if loop.get("sampled_loop") is not None)
     return PointResult(point.index, point.values, "ok", "", bool(report.ok), rows, formation.seed, montecarlo,
                        time.perf_counter() - began, sampled)
 
