@@ -24,10 +24,8 @@ import dataclasses
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
-from functools import lru_cache
 
 import numpy as np
-import sympy as sp
 
 from hybrid.formation import Formation
 from proofs.certificate import Certificate, Claim
@@ -40,7 +38,7 @@ from verify.sos.certify import certify_claim
 from .bands import goal_interval
 from .exact import to_fraction
 from .geometry import GoalSpec
-from .internal import E, Envelope, InternalModel, OutputBox
+from .internal import Envelope, InternalModel, OutputBox
 from .vertex_scan import VertexScan, box_vertices, vertex_array
 
 __all__ = ["DomainOptions", "Region", "BandScan", "ControllerResult", "GoalBand", "reference_envelope",
@@ -389,17 +387,25 @@ def certify_envelope(model: InternalModel, rho: Fraction, back_off) -> tuple[Env
     reason : str
         Why not, when ``envelope`` is None.
     """
-    fv, fw, _ = _input_functions(model.follower_inputs, None, model.parameters)
     e_max = math.acos(1 - float(rho))
-    es = np.linspace(-e_max, e_max, 2001)[:, None]
-    verts = np.array([[float(x) for x in v] for v in vertices(model.box)])
-    cols = [verts[:, k][None, :] for k in range(verts.shape[1])]
-    shape = (len(es), len(verts))  # every vertex at once: the numeric guess the exact claims then prove
-    v = np.broadcast_to(fv(es, *cols), shape)
-    w = np.broadcast_to(fw(es, *cols), shape)
-    vmin, vmax, wabs = float(v.min()), float(v.max()), float(np.abs(w).max())
-    certs = []
+    es = np.linspace(-e_max, e_max, 2001)
     v_poly, w_poly = (model.polynomial(x) for x in model.follower_inputs)
+    # the numeric guess the exact claims then prove: the recast inputs at every (angle, vertex), in blocks of
+    # vertices (all 4096 vertices of a joint model at once took 2.9 GB)
+    verts = vertex_array(model)
+    vmin = vmax = wabs = None
+    for poly, kind in ((v_poly, "v"), (w_poly, "w")):
+        scan = VertexScan(poly, verts)
+        factor = scan.angle_factor(es)
+        lo, hi = math.inf, -math.inf
+        for _, mono in scan.blocks(len(es)):
+            vals = factor @ mono
+            lo, hi = min(lo, float(vals.min())), max(hi, float(vals.max()))
+        if kind == "v":
+            vmin, vmax = lo, hi
+        else:
+            wabs = max(abs(lo), abs(hi))
+    certs = []
     for margin in back_off:
         pad = margin * max(1.0, abs(vmax), wabs)
         bounds = {"v_max": (v_poly, near(vmax + pad, BAND_DEN, up=True)),
@@ -487,14 +493,6 @@ def inputs_within(model: InternalModel, e_max: float, robot, grid: int = 400) ->
                 if np.abs((factors[k] @ monos[k]) / scale).max() > limit:
                     return False
     return True
-
-
-@lru_cache(maxsize=64)
-def _input_functions(inputs, scale, parameters):
-    """numpy functions ``(v, w, scale)`` of ``(e, *parameters)`` (lambdify is slow: cached per model law)."""
-    syms = [E] + [sp.Symbol(p, real=True) for p in parameters]
-    fv, fw = (sp.lambdify(syms, x, "numpy", cse=True) for x in inputs)
-    return fv, fw, (None if scale is None else sp.lambdify(syms, scale, "numpy", cse=True))
 
 
 def largest_domain_box(make_model, e_l_max: float, e_psi_max: float, e_required: float,
