@@ -75,12 +75,12 @@ def _vertex_rates(model: InternalModel, es: np.ndarray) -> tuple[np.ndarray, np.
     vertices instead of the lambdified expression at every (angle, vertex) pair.
     """
     scan = VertexScan.of(model, model.e_dot, vertex_array(model))
-    factor = scan.angle_factor(es)
+    basis = scan.angle_basis(es)
     lo = np.full(es.shape, np.inf)
     hi = np.full(es.shape, -np.inf)
     with np.errstate(all="ignore"):
-        for _, mono in scan.blocks(len(es)):
-            vals = factor @ mono
+        for _, block in scan.blocks(len(es)):
+            vals = basis @ block
             lo = np.minimum(lo, vals.min(axis=1))
             hi = np.maximum(hi, vals.max(axis=1))
     return lo, hi

@@ -233,15 +233,15 @@ def scan_band(model: InternalModel, grid: int) -> BandScan:
     """
     es = np.linspace(math.pi / grid, math.pi * (1 - 1 / grid), grid)
     scan = VertexScan.of(model, model.e_dot, vertex_array(model))
-    mono = scan.monomials(scan.verts)
-    lipschitz = float(np.max(np.abs(scan.coef @ mono).T @ (scan.angle_exp.sum(axis=1) + 1.0)))
+    coeffs = scan.coefficients(scan.verts)  # angle monomials x vertices, for the bound and every evaluation
+    lipschitz = float(np.max(np.abs(coeffs).T @ (scan.angle_exp.sum(axis=1) + 1.0)))
     worst = np.full(grid, np.nan)
     arg = np.full(grid, -1, dtype=int)
 
     def evaluate(idx: np.ndarray) -> None:
         idx = idx[np.isnan(worst[idx])]
         if len(idx):
-            worst[idx], arg[idx] = _worst_on_vertices(scan, es[idx], mono)
+            worst[idx], arg[idx] = _worst_on_vertices(scan, es[idx], coeffs)
 
     evaluate(np.unique(np.r_[np.arange(0, grid, 16), grid - 1]))
     sign = np.zeros(grid, dtype=int)  # -1: worst < 0, +1: worst >= 0, 0: not known yet
@@ -267,23 +267,23 @@ def scan_band(model: InternalModel, grid: int) -> BandScan:
     return BandScan(inner, outer, w_in, w_out)
 
 
-def _worst_on_vertices(scan: VertexScan, es: np.ndarray, mono_all: np.ndarray | None = None
+def _worst_on_vertices(scan: VertexScan, es: np.ndarray, coeffs: np.ndarray | None = None
                        ) -> tuple[np.ndarray, np.ndarray]:
     """Max over the vertices of ``max(sin(e) e'(e), sin(-e) e'(-e))`` at each ``e``, and the first vertex that
-    attains it (``mono``: the scan's monomials at every vertex, when already computed)."""
+    attains it (``coeffs``: :meth:`VertexScan.coefficients` at every vertex, when already computed)."""
     worst = np.full(es.shape, -np.inf)
     arg = np.zeros(es.shape, dtype=int)
-    g_pos = np.sin(es)[:, None] * scan.angle_factor(es)
-    g_neg = np.sin(-es)[:, None] * scan.angle_factor(-es)
+    g_pos = np.sin(es)[:, None] * scan.angle_basis(es)
+    g_neg = np.sin(-es)[:, None] * scan.angle_basis(-es)
     rows = np.arange(len(es))
-    if mono_all is None:
+    if coeffs is None:
         blocks = scan.blocks(len(es))
     else:
         step = max(1, scan.BLOCK // max(len(es), 1))
-        blocks = ((start, mono_all[:, start:start + step]) for start in range(0, mono_all.shape[1], step))
+        blocks = ((start, coeffs[:, start:start + step]) for start in range(0, coeffs.shape[1], step))
     with np.errstate(all="ignore"):
-        for start, mono in blocks:
-            vals = np.maximum(g_pos @ mono, g_neg @ mono)
+        for start, block in blocks:
+            vals = np.maximum(g_pos @ block, g_neg @ block)
             best = vals.argmax(axis=1)
             top = vals[rows, best]
             better = top > worst
@@ -396,10 +396,10 @@ def certify_envelope(model: InternalModel, rho: Fraction, back_off) -> tuple[Env
     vmin = vmax = wabs = None
     for poly, kind in ((v_poly, "v"), (w_poly, "w")):
         scan = VertexScan(poly, verts)
-        factor = scan.angle_factor(es)
+        basis = scan.angle_basis(es)
         lo, hi = math.inf, -math.inf
-        for _, mono in scan.blocks(len(es)):
-            vals = factor @ mono
+        for _, block in scan.blocks(len(es)):
+            vals = basis @ block
             lo, hi = min(lo, float(vals.min())), max(hi, float(vals.max()))
         if kind == "v":
             vmin, vmax = lo, hi
@@ -476,21 +476,21 @@ def inputs_within(model: InternalModel, e_max: float, robot, grid: int = 400) ->
     verts = vertex_array(model)
     scans = [VertexScan.of(model, x, verts) for x in model.follower_inputs]
     scale_scan = None if model.input_scale is None else VertexScan.of(model, model.input_scale, verts)
-    factors = [s.angle_factor(es) for s in scans]
-    scale_factor = None if scale_scan is None else scale_scan.angle_factor(es)
+    factors = [s.angle_basis(es) for s in scans]
+    scale_factor = None if scale_scan is None else scale_scan.angle_basis(es)
     limits = robot_limits(robot)
     with np.errstate(all="ignore"):
-        for (_, mono), *others in zip(scans[0].blocks(len(es)), *(s.blocks(len(es)) for s in scans[1:]),
-                                      *([scale_scan.blocks(len(es))] if scale_scan is not None else []),
-                                      strict=True):
-            monos = [mono] + [m for _, m in others]
+        for (_, block), *others in zip(scans[0].blocks(len(es)), *(s.blocks(len(es)) for s in scans[1:]),
+                                       *([scale_scan.blocks(len(es))] if scale_scan is not None else []),
+                                       strict=True):
+            blocks = [block] + [b for _, b in others]
             scale = 1.0
             if scale_factor is not None:
-                scale = scale_factor @ monos[-1]
+                scale = scale_factor @ blocks[-1]
                 if not np.all(scale > 0):
                     return False
             for k, limit in limits:
-                if np.abs((factors[k] @ monos[k]) / scale).max() > limit:
+                if np.abs((factors[k] @ blocks[k]) / scale).max() > limit:
                     return False
     return True
 

@@ -23,9 +23,11 @@ class VertexScan:
     """An expression of ``e`` (through sin/cos) and the box parameters on an angle grid x every box vertex.
 
     The expression is recast exactly as :math:`\\sum_{t,k} C_{tk}\\, s^{a_t} c^{b_t}\\, p^{\\alpha_k}`
-    (:func:`hybrid.recast.recast_polynomial`), so its values are two matrix products,
-    (angle grid x angle monomials) (angle monomials x parameter monomials) and then
-    (parameter monomials x vertices), done in cache-sized blocks of vertices.
+    (:func:`hybrid.recast.recast_polynomial`), so its values are two matrix products: per block of vertices
+    the angle monomials' coefficients at each vertex, :math:`A = C\\, P` (angle monomials x parameter
+    monomials, times parameter monomials x vertices, independent of the grid), then (angle grid x angle
+    monomials) :math:`A`. There are far fewer angle monomials than parameter monomials, so this order costs
+    a fraction of multiplying the grid by :math:`C` first.
     """
 
     #: grid x vertices elements per block (2 MiB of float64: the products stay in cache)
@@ -50,17 +52,21 @@ class VertexScan:
     def of(cls, model: InternalModel, expr, verts: np.ndarray):
         return cls(model.polynomial(expr), verts)
 
-    def angle_factor(self, es: np.ndarray) -> np.ndarray:
-        """(grid x parameter monomials): the angle part of every parameter monomial's coefficient."""
+    def angle_basis(self, es: np.ndarray) -> np.ndarray:
+        """(grid x angle monomials): :math:`\\sin^{a_t} e\\, \\cos^{b_t} e` at every angle."""
         s, c = np.sin(es)[:, None], np.cos(es)[:, None]
-        basis = s ** self.angle_exp[:, 0] * c ** self.angle_exp[:, 1]
-        return basis @ self.coef
+        return s ** self.angle_exp[:, 0] * c ** self.angle_exp[:, 1]
+
+    def coefficients(self, part: np.ndarray) -> np.ndarray:
+        """(angle monomials x vertices): each angle monomial's coefficient at every vertex of ``part``."""
+        return self.coef @ self.monomials(part)
 
     def blocks(self, n_grid: int):
-        """``(start, parameter monomials x vertices of the block)`` over the vertices."""
+        """``(start, angle monomials x vertices of the block)``: :meth:`coefficients` block by block, sized so
+        that a grid of ``n_grid`` angles times a block stays in cache."""
         step = max(1, self.BLOCK // max(n_grid, 1))
         for start in range(0, len(self.verts), step):
-            yield start, self.monomials(self.verts[start:start + step])
+            yield start, self.coefficients(self.verts[start:start + step])
 
     def monomials(self, part: np.ndarray) -> np.ndarray:
         """(parameter monomials x vertices): every monomial at every vertex of ``part``.
