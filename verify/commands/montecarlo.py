@@ -30,6 +30,7 @@ from verify.campaign import add_executor_arguments, executor_from_args
 from verify.files import atomic_write_bytes
 
 from ._common import Progress, check_output_file, load, write_json_atomic
+from .check_composition import add_cache_arguments, cache_dir
 
 __all__ = ["add_parser", "run"]
 
@@ -77,6 +78,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                    help="whole-run Monte Carlo: sample the initial set, run the whole hybrid system under its rules "
                         "(ideal and EKF), report per run reached/side/separation; with a CERTIFIED run claim a "
                         "failing ideal run is a soundness alarm (exit 1)")
+    add_cache_arguments(p)  # the in-process certification (no --composition) loads and stores there
     add_executor_arguments(p)
     return p
 
@@ -85,6 +87,7 @@ def run(args) -> int:
     from sim.kinds import sampled_kinds  # here, not at the top: importing sim loads numba (CLI start-up)
 
     formation = load(args.config)
+    cache_dir(args)  # a bad --cache is a one-line error before any work
     if getattr(args, "run", False):
         from verify.commands.montecarlo_run import run_whole
 
@@ -139,7 +142,7 @@ def _run(args, formation, start, progress, certified_mode: bool, duration: float
             certified = load_composition(args.composition, formation)
         else:
             progress("certifying domains and goals in-process (give --composition R.json to skip)")
-            certified = certify_in_process(formation, progress)
+            certified = certify_in_process(formation, progress, cache_dir=cache_dir(args))
             timings["certification"] = time.perf_counter() - start
         regions, setups, notes = certified_campaign(formation, certified)
     for note in notes:

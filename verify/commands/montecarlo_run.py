@@ -126,8 +126,10 @@ def run_whole(args, formation: Formation) -> int:
 
             began = time.perf_counter()
             progress("deciding the run claim in-process (give --composition R.json to skip)")
-            data = report_to_json(check_composition(formation, args.config, CompositionOptions(switched=False),
-                                                    progress))
+            from verify.commands.check_composition import cache_dir
+
+            options = CompositionOptions(switched=False, cache_dir=cache_dir(args))
+            data = report_to_json(check_composition(formation, args.config, options, progress))
             timings["run_claim"] = time.perf_counter() - began
         verdict = data["run"]["verdict"]
         where = args.composition or "the in-process report"

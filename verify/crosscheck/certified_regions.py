@@ -41,7 +41,8 @@ from sim.kinds import sampled_kinds
 from sim.montecarlo import ControllerSetup, ReferenceInputs, sampled_kind, state_names
 from sim.regions import BoxRegion
 from sim.robust_check import RobustClaim
-from verify.formation.domains import certify_controllers
+from verify.formation.cache import CertificationCache
+from verify.formation.domains import DomainOptions, certify_controllers
 from verify.formation.sampled import certify_sampled
 
 __all__ = ["CompositionFileError", "CertifiedSets", "SampledSets", "load_composition", "sets_from_results",
@@ -257,10 +258,15 @@ def sets_from_results(results: dict, source: str = "in-process certification",
 
 
 def certify_in_process(formation: Formation, progress: Callable[[str], None] | None = None,
-                       sampled: bool = True) -> dict[str, CertifiedSets]:
-    """Certify every controller's domain and goal now (about a minute for the three-robot example), and with
-    ``sampled`` each SBC's sampled-loop certificate (a few seconds more)."""
-    results = certify_controllers(formation, progress=progress)
+                       sampled: bool = True, cache_dir: str | None = None) -> dict[str, CertifiedSets]:
+    """Certify every controller's domain and goal now (seconds for the three-robot example), and with
+    ``sampled`` each SBC's sampled-loop certificate; with ``cache_dir`` through the certification cache
+    (:mod:`verify.formation.cache`: loaded and every certificate re-checked when nothing changed)."""
+    if cache_dir is None:
+        results = certify_controllers(formation, progress=progress)
+    else:
+        results, _ = CertificationCache(cache_dir).certify(
+            formation, DomainOptions(), lambda: certify_controllers(formation, progress=progress), progress)
     loops = certify_sampled(formation, results, progress=progress) if sampled else None
     return sets_from_results(results, sampled=loops)
 

@@ -176,3 +176,20 @@ def test_uncertified_controllers_get_a_note(certified):
     partial["SB13"] = CertifiedSets("SB13", "R3", "SBC", "INCONCLUSIVE", None, None, "test")
     regions, setups, notes = certified_campaign(formation, partial)
     assert set(regions) == {"SB12"} and any("SB13" in n for n in notes)
+
+
+def test_in_process_certification_goes_through_the_cache(tmp_path, capsys):
+    """Without --composition the Monte Carlo certifies first; with --cache DIR a second run loads that
+    certification (every certificate re-checked) and gives the same report."""
+    sbc = EXAMPLES / "sbc_experiment.yaml"
+    cache = tmp_path / "cache"
+    common = ["montecarlo", str(sbc), "-n", "6", "--seed", "2", "--cache", str(cache)]
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    assert main(common + ["--json", str(a)]) == 0
+    first = capsys.readouterr().err
+    assert main(common + ["--json", str(b)]) == 0
+    second = capsys.readouterr().err
+    assert "loaded from the cache" not in first and "loaded from the cache" in second
+    assert json.loads(a.read_text())["controllers"] == json.loads(b.read_text())["controllers"]
+    assert main(["montecarlo", str(sbc), "-n", "6", "--cache", str(a)]) == 2  # a file, not a directory
+    assert "--cache: not a directory" in capsys.readouterr().err
