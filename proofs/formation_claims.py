@@ -232,31 +232,38 @@ class _HalfAngleForm:
         if any(e > 1 for pm in start for e in pm):
             raise ClaimError("not multilinear in the parameters")
 
+        # Every node at depth k holds one vector per parameter monomial's tail pm[k:], the same tails at every
+        # node of that depth: so the tails, and which two of depth k merge into each of depth k + 1 (pm[k] = 0
+        # and 1), are worked out once per depth, and a node is a plain list of vectors in that order.
+        tails = [sorted(start)]
+        plans = []
+        for _ in range(m):
+            index = {t: i for i, t in enumerate(tails[-1])}
+            nxt = sorted({t[1:] for t in tails[-1]})
+            plans.append([(index.get((0, *t), -1), index.get((1, *t), -1)) for t in nxt])
+            tails.append(nxt)
+        zero = [0] * width
         # depth first, with an explicit stack (a recursive generator would pass every vertex up m levels);
         # children are pushed in reverse so that vertices come out in the order of :func:`vertices`
-        stack = [(0, start, ())]
+        stack = [(0, [start[t] for t in tails[0]], ())]
         while stack:
-            k, parts, chosen = stack.pop()
+            k, vectors, chosen = stack.pop()
             if k == m:
-                yield chosen, parts.get((), [0] * width)
+                yield chosen, (vectors[0] if vectors else zero)
                 continue
             lo, hi = box[k]
-            zero, one = {}, {}
-            for pm, coeffs in parts.items():
-                (one if pm[0] else zero)[pm[1:]] = coeffs
-            keys = set(zero) | set(one)
+            plan = plans[k]
             children = []
             for x in ((lo,) if lo == hi else (lo, hi)):
                 num, q = x.numerator, x.denominator
-                merged = {}
-                for key in keys:
-                    a, b = zero.get(key), one.get(key)
-                    if a is None:
-                        merged[key] = [num * y for y in b]
-                    elif b is None:
-                        merged[key] = [q * y for y in a]
+                merged = []
+                for ia, ib in plan:
+                    if ia < 0:
+                        merged.append([num * z for z in vectors[ib]])
+                    elif ib < 0:
+                        merged.append([q * y for y in vectors[ia]])
                     else:
-                        merged[key] = [q * y + num * z for y, z in zip(a, b, strict=True)]
+                        merged.append([q * y + num * z for y, z in zip(vectors[ia], vectors[ib], strict=True)])
                 children.append((k + 1, merged, (*chosen, x)))
             stack.extend(reversed(children))
 

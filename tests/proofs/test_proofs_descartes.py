@@ -68,3 +68,40 @@ def test_the_batched_interval_test_agrees_with_the_one_by_one_test():
                 positives += 1
                 assert _truly_positive(v, lo, hi), (v, lo, hi)
     assert positives > 50
+
+
+def test_the_corner_walk_equals_evaluating_every_vertex():
+    """``_HalfAngleForm.all_vertices`` (the checker's butterfly over the box's corners) gives, at every vertex
+    and in the order of ``vertices``, the integer vector ``den * sum_pm c_pm * prod_k (p_k if pm_k else q_k)``
+    evaluated directly, on random multilinear forms with huge coefficients and degenerate box sides."""
+    import math
+
+    from proofs.formation_claims import _HalfAngleForm, vertices
+    from proofs.polynomial import Polynomial
+
+    rng = random.Random(17)
+    for trial in range(30):
+        m = rng.randint(0, 6)
+        params = tuple(f"p{i}" for i in range(m))
+        terms = {}
+        for _ in range(rng.randint(1, 12)):
+            mono = (rng.randint(0, 2), rng.randint(0, 2), *(rng.randint(0, 1) for _ in params))
+            terms[mono] = Fraction(rng.randint(-10**30, 10**30), rng.randint(1, 10**12))
+        form = _HalfAngleForm(Polynomial(("s", "c", *params), terms), "s", "c", params)
+        box = []
+        for _ in params:
+            lo = Fraction(rng.randint(-50, 50), rng.randint(1, 9))
+            box.append((lo, lo) if rng.random() < 0.25 else (lo, lo + Fraction(rng.randint(1, 40), rng.randint(1, 9))))
+        den = 1
+        for coeffs in form.parts.values():
+            for c in coeffs:
+                den = den * c.denominator // math.gcd(den, c.denominator)
+        walked = list(form.all_vertices(box))
+        assert [v for v, _ in walked] == list(vertices(box)), trial
+        for vertex, vector in walked:
+            expected = [0] * (2 * form.n + 1)
+            for pm, coeffs in form.parts.items():
+                scale = math.prod(x.numerator if e else x.denominator for x, e in zip(vertex, pm, strict=True))
+                for i, c in enumerate(coeffs):
+                    expected[i] += int(c * den) * scale
+            assert list(vector) == expected, (trial, vertex)
