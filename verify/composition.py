@@ -32,6 +32,7 @@ from verify.formation.kinds import certifier_of
 from verify.formation.kit import contains_goal
 from verify.formation.prepares import PreparesOptions, PreparesResult, decide_prepares
 from verify.formation.sampled import certify_sampled, row_assumptions, sampled_row
+from verify.formation.vertex_scan import single_threaded_blas
 from verify.guards_check import GuardReport, check_guards
 from verify.run_claim import decide_run, run_to_json, transitions_to_json
 
@@ -155,6 +156,11 @@ def check_composition(formation: Formation, options: CompositionOptions | None =
         Frozen; :attr:`CompositionReport.ok` is True when every required certificate is CERTIFIED.
         Every CERTIFIED verdict in it comes from :func:`proofs.checker.check_certificate`.
 
+    Notes
+    -----
+    Runs with numpy's BLAS on one thread (:func:`verify.formation.vertex_scan.single_threaded_blas`): its
+    products are small and many, and OpenBLAS's threads cost more than they save.
+
     Examples
     --------
     >>> from hybrid.config import load_config
@@ -172,6 +178,11 @@ def check_composition(formation: Formation, options: CompositionOptions | None =
     if config is None:
         config = str(formation.source) if formation.source is not None else formation.name
     say = progress or (lambda msg: None)
+    with single_threaded_blas():  # every stage is small numpy products (see the function's docstring)
+        return _check(formation, options, say, config)
+
+
+def _check(formation: Formation, options: CompositionOptions, say, config: str) -> CompositionReport:
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     say("checking the switching rules (z3)")

@@ -38,6 +38,7 @@ from .kit import (
     scan_band,
     union_envelope,
 )
+from .vertex_scan import single_threaded_blas
 
 # The pipelines are per kind (verify/formation/kinds/), their pieces in verify/formation/kit.py; the names
 # below stay importable from here for the code that reads the results (DOMAIN_BAND: the sampled loop's).
@@ -79,6 +80,12 @@ def certify_controllers(formation: Formation, options: DomainOptions = DomainOpt
         certifier_of(ctrl.kind)  # an unregistered kind is an error up front, never a silent skip
     if workers < 1:
         raise ValueError(f"workers must be at least 1, got {workers}")
+    with single_threaded_blas():
+        return _certify_cascade(formation, options, progress, workers)
+
+
+def _certify_cascade(formation: Formation, options: DomainOptions, progress, workers: int
+                     ) -> dict[str, ControllerResult]:
     edges = [(ld, c.robot) for c in formation.controllers for ld in c.leaders]
     order = [r for r in toposort([r.name for r in formation.robots], edges) if r != formation.reference.robot]
     envelopes: dict[str, Envelope] = {formation.reference.robot: reference_envelope(formation)}

@@ -11,12 +11,24 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from proofs.polynomial import Polynomial
 
 from .internal import InternalModel
 
-__all__ = ["VertexScan", "vertex_array", "box_vertices"]
+__all__ = ["VertexScan", "vertex_array", "box_vertices", "single_threaded_blas"]
+
+
+def single_threaded_blas():
+    """A context in which numpy's BLAS runs on one thread.
+
+    The scans are thousands of small products (a few hundred angles by a block of vertices): OpenBLAS's
+    worker threads cost more to wake and spin than they save. Measured on three_robots' check-composition
+    (2 cores): 10.3 s CPU and 9.2 s wall with the default threads, 7.9 s and 7.9 s on one; the certificates are
+    the same files (a product's entries are summed in the same order whatever the threads).
+    """
+    return threadpool_limits(limits=1, user_api="blas")
 
 
 class VertexScan:
