@@ -18,8 +18,8 @@ be able to fail: a copy of the three-robot config with SB13's bearing set to eq.
 (150 deg, valid only for ``d = 0``), and a copy of the Fig. 8 config with SB12's gain k1 broken
 (1 -> 50), must each make it fail, naming every lost certificate.
 
-``check-composition`` takes about a minute on three_robots and about 45 s of CPU on six_robots
-(2 min wall on 2 cores shared with other jobs; its re-check of 17 certificates about 10 s of CPU), so
+``check-composition`` takes about 10 s of CPU on three_robots and on six_robots (measured 2026-12-18 on an
+idle core, ``benchmarks/bench_composition.py``; several times that on cores shared with other jobs), so
 one run per example is shared between the tests (across pytest-xdist workers too, through lock files
 in the session's temporary root), and the broken runs are computed by whichever worker is free.
 six_robots runs by default (not every one of its required relations is certified, so its expected
@@ -45,7 +45,7 @@ from verify.composition import compare_to_baseline
 ROOT = Path(__file__).resolve().parents[2]
 BASELINES = ROOT / "tests" / "certificates"
 FAST = ("three_robots", "sbc_experiment")
-SLOW = ("six_robots",)  # ~45 s of CPU: runs by default, FORMCERT_SKIP_SIX=1 skips it
+SLOW = ("six_robots",)  # ~10 s of CPU: runs by default, FORMCERT_SKIP_SIX=1 skips it
 RUN_SLOW = os.environ.get("FORMCERT_SKIP_SIX") != "1"
 TIMEOUT = 1800  # seconds; ~1 min for three_robots on an idle core
 
