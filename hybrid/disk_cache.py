@@ -78,6 +78,7 @@ def source_digest() -> str:
     return h.hexdigest()
 
 
+@functools.cache
 def _versions() -> str:
     out = [platform.python_version()]
     for pkg in ("sympy", "python-flint"):

@@ -244,26 +244,34 @@ def scan_band(model: InternalModel, grid: int) -> BandScan:
             worst[idx], arg[idx] = _worst_on_vertices(scan, es[idx], coeffs)
 
     evaluate(np.unique(np.r_[np.arange(0, grid, 16), grid - 1]))
-    sign = np.zeros(grid, dtype=int)  # -1: worst < 0, +1: worst >= 0, 0: not known yet
     for stride in (4, 1):
-        sign = _signs(worst, es, lipschitz)
-        open_ = np.flatnonzero(sign == 0)
+        open_ = np.flatnonzero(_signs(worst, es, lipschitz) == 0)  # signs neither evaluated nor bounded
         if not len(open_):
             break
         evaluate(open_[open_ % stride == 0] if stride > 1 else open_)
-    sign = _signs(worst, es, lipschitz)
-    good = sign < 0
+    good = _signs(worst, es, lipschitz) < 0
+    evaluate(np.array([i for i in _witness_indices(good) if 0 <= i < grid], dtype=int))
+    return _band_scan(es, good, arg)
+
+
+def _witness_indices(good: np.ndarray) -> tuple[int, ...]:
+    """The grid points whose argmax vertex the band reports: its two ends, or the last point without a band."""
     if not good.any():
-        evaluate(np.array([grid - 1]))
-        return BandScan(math.pi, 0.0, (float(es[-1]), int(arg[-1])), None)
+        return (len(good) - 1,)
     i1 = int(np.argmax(good))
     rest = good[i1:]
-    i2 = i1 + (int(np.argmin(rest)) if not rest.all() else len(rest))
-    evaluate(np.array([i for i in (i1 - 1, i2) if 0 <= i < grid], dtype=int))
-    inner = float(es[i1 - 1]) if i1 > 0 else 0.0
-    outer = float(es[i2]) if i2 < len(es) else math.pi
-    w_in = (inner, int(arg[i1 - 1])) if i1 > 0 else None
-    w_out = (outer, int(arg[i2])) if i2 < len(es) else None
+    return i1 - 1, i1 + (int(np.argmin(rest)) if not rest.all() else len(rest))
+
+
+def _band_scan(es: np.ndarray, good: np.ndarray, arg: np.ndarray) -> BandScan:
+    """The first band of decrease on the grid (``good``: worst case < 0) and its witness vertices (``arg``)."""
+    if not good.any():
+        return BandScan(math.pi, 0.0, (float(es[-1]), int(arg[-1])), None)
+    below, above = _witness_indices(good)
+    inner = float(es[below]) if below >= 0 else 0.0
+    outer = float(es[above]) if above < len(es) else math.pi
+    w_in = (inner, int(arg[below])) if below >= 0 else None
+    w_out = (outer, int(arg[above])) if above < len(es) else None
     return BandScan(inner, outer, w_in, w_out)
 
 
@@ -316,17 +324,7 @@ def scan_band_full(model: InternalModel, grid: int) -> BandScan:
     """:func:`scan_band` evaluated at every grid point (the reference of the coarse-to-fine scan)."""
     es = np.linspace(math.pi / grid, math.pi * (1 - 1 / grid), grid)
     worst, arg = _worst_on_vertices(VertexScan.of(model, model.e_dot, vertex_array(model)), es)
-    good = worst < 0
-    if not good.any():
-        return BandScan(math.pi, 0.0, (float(es[-1]), int(arg[-1])), None)
-    i1 = int(np.argmax(good))
-    rest = good[i1:]
-    i2 = i1 + (int(np.argmin(rest)) if not rest.all() else len(rest))
-    inner = float(es[i1 - 1]) if i1 > 0 else 0.0
-    outer = float(es[i2]) if i2 < len(es) else math.pi
-    w_in = (inner, int(arg[i1 - 1])) if i1 > 0 else None
-    w_out = (outer, int(arg[i2])) if i2 < len(es) else None
-    return BandScan(inner, outer, w_in, w_out)
+    return _band_scan(es, worst < 0, arg)
 
 
 def orientation_level(e: float) -> float:
